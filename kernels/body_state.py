@@ -1,0 +1,71 @@
+"""Body state in the facing frame (SPEC: 266-D for 20 links).
+
+Layout per (world, player) row, L links in model order:
+    for each link l: position (3), orientation quaternion x,y,z,w with w >= 0 (4),
+                     linear velocity of the link's centre of mass (3), angular velocity (3)
+    then the character's centre of mass position (3) and velocity (3).
+All vectors are expressed in the character's facing frame, so the state is invariant to moving
+and turning the whole world about the vertical axis.
+"""
+
+import warp as wp
+
+from warpduel.kernels.math import canonical_quat, facing_frame
+
+PER_LINK = 13
+COM_DIM = 6
+
+
+def body_state_dim(links: int) -> int:
+    return links * PER_LINK + COM_DIM
+
+
+@wp.kernel
+def compute_body_state(
+    body_q: wp.array[wp.transform],
+    body_qd: wp.array[wp.spatial_vector],  # (v_com_world, omega_world)
+    body_com: wp.array[wp.vec3],
+    body_mass: wp.array[wp.float32],
+    bodies_per_world: int,
+    links: int,
+    players: int,
+    out: wp.array2d[wp.float32],  # (worlds * players, body_state_dim)
+    facing: wp.array[wp.transform],  # (worlds * players,) facing frame, reused by rewards/obs
+):
+    row = wp.tid()
+    world = row // players
+    player = row - world * players
+    first = world * bodies_per_world + player * links
+    frame = facing_frame(body_q[first])
+    facing[row] = frame
+    inv = wp.transform_inverse(frame)
+    inv_rot = wp.transform_get_rotation(inv)
+    com = wp.vec3(0.0)
+    com_vel = wp.vec3(0.0)
+    mass = float(0.0)
+    for l in range(links):
+        b = first + l
+        x = body_q[b]
+        v = wp.spatial_top(body_qd[b])
+        w = wp.spatial_bottom(body_qd[b])
+        p_local = wp.transform_point(inv, wp.transform_get_translation(x))
+        q_local = canonical_quat(inv_rot * wp.transform_get_rotation(x))
+        v_local = wp.quat_rotate(inv_rot, v)
+        w_local = wp.quat_rotate(inv_rot, w)
+        o = l * PER_LINK
+        for i in range(3):
+            out[row, o + i] = p_local[i]
+            out[row, o + 7 + i] = v_local[i]
+            out[row, o + 10 + i] = w_local[i]
+        for i in range(4):
+            out[row, o + 3 + i] = q_local[i]
+        m = body_mass[b]
+        com += m * wp.transform_point(x, body_com[b])
+        com_vel += m * v
+        mass += m
+    com_local = wp.transform_point(inv, com / mass)
+    com_vel_local = wp.quat_rotate(inv_rot, com_vel / mass)
+    o = links * PER_LINK
+    for i in range(3):
+        out[row, o + i] = com_local[i]
+        out[row, o + 3 + i] = com_vel_local[i]

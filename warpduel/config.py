@@ -1,0 +1,142 @@
+"""Typed configuration: every number of the simulation and the sports, SPEC values as defaults.
+
+Configs are frozen dataclasses. :func:`load_toml` / :func:`override` build modified copies from a
+TOML file or ``section.key=value`` strings, rejecting unknown keys with a one-line error.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import tomllib
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from warpduel.errors import WarpduelError
+
+SPORTS = ("boxing", "fencing")
+
+
+def asset_path(name: str) -> Path:
+    """Path of a file shipped in ``assets/usd``."""
+    return Path(str(resources.files("warpduel.assets.usd").joinpath(name)))
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """Physics stepping (SPEC: 480 Hz physics, 30 Hz control)."""
+
+    physics_hz: int = 480
+    control_hz: int = 30
+    # MuJoCo-Warp capacities per world: the default njmax overflows with two characters.
+    njmax: int = 300
+    nconmax: int = 150
+    iterations: int = 100
+    ls_iterations: int = 50
+    use_mujoco_contacts: bool = True
+    # Sample contact forces at every physics substep (max over the control step) so that a
+    # short impact between two control steps is not missed.
+    contact_every_substep: bool = True
+    action_range: float = 3.0  # rad, around the rest pose
+
+    @property
+    def substeps(self) -> int:
+        return self.physics_hz // self.control_hz
+
+    @property
+    def physics_dt(self) -> float:
+        return 1.0 / self.physics_hz
+
+    @property
+    def control_dt(self) -> float:
+        return 1.0 / self.control_hz
+
+    def validate(self) -> None:
+        if self.physics_hz <= 0 or self.control_hz <= 0:
+            raise WarpduelError("sim.physics_hz and sim.control_hz must be positive")
+        if self.physics_hz % self.control_hz:
+            raise WarpduelError(
+                f"sim.physics_hz ({self.physics_hz}) must be a multiple of sim.control_hz ({self.control_hz})"
+            )
+        if self.action_range <= 0:
+            raise WarpduelError("sim.action_range must be positive")
+
+
+@dataclass(frozen=True)
+class SportConfig:
+    """What differs between the two sports at the world level."""
+
+    name: str
+    character: str  # USD path, or the name of a shipped asset ("boxer.usda")
+    arena: str
+    ground_friction: float
+    start_distance: float  # metres between the two players' roots at the start
+    start_jitter_pos: float = 0.05  # m, uniform, seeded
+    start_jitter_yaw: float = 0.05  # rad, uniform, seeded
+
+    def character_path(self) -> Path:
+        return _resolve_asset(self.character)
+
+    def arena_path(self) -> Path:
+        return _resolve_asset(self.arena)
+
+
+def _resolve_asset(name: str) -> Path:
+    p = Path(name)
+    if p.is_absolute() or p.parent != Path(".") or p.exists():
+        return p
+    return asset_path(name)
+
+
+BOXING = SportConfig("boxing", "boxer.usda", "ring.usda", ground_friction=0.8, start_distance=2.0)
+FENCING = SportConfig("fencing", "fencer.usda", "piste.usda", ground_friction=0.6, start_distance=4.0)
+
+
+def sport_config(name: str) -> SportConfig:
+    try:
+        return {"boxing": BOXING, "fencing": FENCING}[name]
+    except KeyError:
+        raise WarpduelError(f"unknown sport {name!r}", hint="choose boxing or fencing") from None
+
+
+@dataclass(frozen=True)
+class WorldConfig:
+    sport: SportConfig = BOXING
+    sim: SimConfig = field(default_factory=SimConfig)
+    worlds: int = 1
+    players: int = 2
+    seed: int = 0
+
+
+def replace_from_mapping(cfg: Any, values: dict[str, Any], where: str) -> Any:
+    """A copy of dataclass ``cfg`` with ``values`` applied (nested dicts for nested configs)."""
+    names = {f.name: f for f in dataclasses.fields(cfg)}
+    changes = {}
+    for key, value in values.items():
+        if key not in names:
+            raise WarpduelError(f"{where}: unknown key {key!r}", hint=f"known keys: {', '.join(names)}")
+        current = getattr(cfg, key)
+        if dataclasses.is_dataclass(current):
+            if not isinstance(value, dict):
+                raise WarpduelError(f"{where}: {key} must be a table")
+            changes[key] = replace_from_mapping(current, value, f"{where}.{key}")
+        else:
+            if isinstance(current, bool) and not isinstance(value, bool):
+                raise WarpduelError(f"{where}: {key} must be true or false")
+            if isinstance(current, (int, float)) and not isinstance(current, bool):
+                if not isinstance(value, (int, float)) or isinstance(value, bool):
+                    raise WarpduelError(f"{where}: {key} must be a number, got {value!r}")
+                value = type(current)(value)
+            changes[key] = value
+    return dataclasses.replace(cfg, **changes)
+
+
+def load_toml(cfg: Any, path: Path) -> Any:
+    try:
+        data = tomllib.loads(Path(path).read_text())
+    except FileNotFoundError:
+        raise WarpduelError(f"{path}: config file not found") from None
+    except tomllib.TOMLDecodeError as e:
+        raise WarpduelError(f"{path}: not valid TOML ({e})") from None
+    return replace_from_mapping(cfg, data, str(path))

@@ -1,0 +1,1 @@
+"""Motion capture: readers, retargeting, mirroring, clips."""

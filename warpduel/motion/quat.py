@@ -1,0 +1,93 @@
+"""Small vectorised quaternion helpers.
+
+Convention: quaternions are (x, y, z, w) arrays with the components in the last axis; all
+functions broadcast over leading axes. Rotations act on column vectors, so ``quat_mul(a, b)``
+is the rotation "first b, then a" (matrix ``A @ B``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+_AXES = {"X": np.array([1.0, 0.0, 0.0]), "Y": np.array([0.0, 1.0, 0.0]), "Z": np.array([0.0, 0.0, 1.0])}
+
+
+def quat_identity(shape: tuple[int, ...] = ()) -> np.ndarray:
+    q = np.zeros(shape + (4,))
+    q[..., 3] = 1.0
+    return q
+
+
+def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Hamilton product a*b (rotate by b, then by a)."""
+    a = np.asarray(a, dtype=np.float64)
+    b = np.asarray(b, dtype=np.float64)
+    ax, ay, az, aw = np.moveaxis(a, -1, 0)
+    bx, by, bz, bw = np.moveaxis(b, -1, 0)
+    return np.stack(
+        [
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+            aw * bw - ax * bx - ay * by - az * bz,
+        ],
+        axis=-1,
+    )
+
+
+def quat_conj(q: np.ndarray) -> np.ndarray:
+    """Conjugate = inverse for unit quaternions."""
+    q = np.asarray(q, dtype=np.float64)
+    return np.concatenate([-q[..., :3], q[..., 3:]], axis=-1)
+
+
+def quat_rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Rotate vectors v (..., 3) by unit quaternions q (..., 4)."""
+    q = np.asarray(q, dtype=np.float64)
+    v = np.asarray(v, dtype=np.float64)
+    u, w = q[..., :3], q[..., 3:]
+    # v' = v + 2w (u x v) + 2 u x (u x v): cheaper than building matrices.
+    t = 2.0 * np.cross(u, v)
+    return v + w * t + np.cross(u, t)
+
+
+def quat_from_axis_angle(axis: np.ndarray | str, angle: np.ndarray | float) -> np.ndarray:
+    """Rotation by ``angle`` radians about ``axis`` (a 3-vector, normalised here, or "X"/"Y"/"Z")."""
+    axis = _AXES[axis.upper()] if isinstance(axis, str) else np.asarray(axis, dtype=np.float64)
+    axis = axis / np.linalg.norm(axis, axis=-1, keepdims=True)
+    half = 0.5 * np.asarray(angle, dtype=np.float64)[..., None]
+    return np.concatenate([axis * np.sin(half), np.cos(half)], axis=-1)
+
+
+def quat_from_euler(angles: np.ndarray, order: str, degrees: bool = False) -> np.ndarray:
+    """Compose rotations about the axes named in ``order`` (any length, any letters of XYZ).
+
+    ``angles[..., i]`` is the angle about ``order[i]``. The result is
+    ``q(order[0]) * q(order[1]) * ...``, i.e. matrix ``R0 @ R1 @ ...``: intrinsic rotations
+    in the listed order (the BVH convention), or equivalently rotations about fixed axes
+    applied from the *last* letter to the first. For "x first about fixed axes" (ASF) pass
+    the reversed order with reversed angles.
+    """
+    angles = np.asarray(angles, dtype=np.float64)
+    if angles.shape[-1] != len(order):
+        raise ValueError(f"{len(order)} axes in order {order!r} but {angles.shape[-1]} angles")
+    if degrees:
+        angles = np.deg2rad(angles)
+    q = quat_identity(angles.shape[:-1])
+    for i, axis in enumerate(order):
+        q = quat_mul(q, quat_from_axis_angle(axis, angles[..., i]))
+    return q
+
+
+def quat_to_matrix(q: np.ndarray) -> np.ndarray:
+    """Rotation matrices (..., 3, 3) of unit quaternions."""
+    q = np.asarray(q, dtype=np.float64)
+    x, y, z, w = np.moveaxis(q, -1, 0)
+    return np.stack(
+        [
+            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
+            np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
+            np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
+        ],
+        axis=-2,
+    )

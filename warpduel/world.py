@@ -1,0 +1,390 @@
+"""W worlds of one sport on one device: Newton model, MuJoCo-Warp solver, contact sensor, and the
+device buffers (actions, body state, strike forces) that torch reads zero-copy.
+
+One control step (:meth:`DuelWorld.step`) = actions → PD targets → ``substeps`` physics steps
+(contact forces sampled each substep, max kept) → body state. On CUDA the whole step is captured
+once in a CUDA graph and replayed; on CPU it runs eagerly. Host code never loops over worlds.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import warp as wp
+
+from warpduel.character import CharacterInfo, inspect_character
+from warpduel.config import SimConfig, SportConfig, WorldConfig
+from warpduel.errors import AssetError, WarpduelError
+from warpduel.kernels import body_state as bs_kernels
+from warpduel.kernels.contact import keep_max_and_clear, reduce_strike_forces
+from warpduel.kernels.pd import actions_to_targets
+from warpduel.kernels.reset import expand_world_mask, write_masked_joint_state
+
+FREE_COORDS = 7  # position + quaternion of the floating root
+FREE_DOFS = 6
+
+
+@dataclass(frozen=True)
+class Layout:
+    """Index facts shared by every world (MuJoCo-Warp needs identical worlds)."""
+
+    players: int
+    links: int  # per player
+    action_dim: int  # per player
+    bodies_per_world: int
+    coords_per_world: int
+    dofs_per_world: int
+    coords_per_player: int
+    dofs_per_player: int
+    link_names: tuple[str, ...]
+
+    @property
+    def body_state_dim(self) -> int:
+        return bs_kernels.body_state_dim(self.links)
+
+
+def _import_newton():
+    import newton  # noqa: PLC0415  (heavy import kept out of CLI start-up)
+
+    return newton
+
+
+def _new_builder(newton):
+    builder = newton.ModelBuilder()
+    newton.solvers.SolverMuJoCo.register_custom_attributes(builder)
+    return builder
+
+
+def _yaw_quat(yaw: float) -> wp.quat:
+    return wp.quat_from_axis_angle(wp.vec3(0.0, 0.0, 1.0), float(yaw))
+
+
+class DuelWorld:
+    """``worlds`` copies of an arena with ``players`` (1 or 2) characters of one sport."""
+
+    def __init__(self, config: WorldConfig, device: str | None = None):
+        config.sim.validate()
+        if config.players not in (1, 2):
+            raise WarpduelError(f"players must be 1 or 2, got {config.players}")
+        if config.worlds < 1:
+            raise WarpduelError(f"worlds must be at least 1, got {config.worlds}")
+        self.config = config
+        self.sport: SportConfig = config.sport
+        self.sim: SimConfig = config.sim
+        self.device = wp.get_device(device)
+        self.worlds = config.worlds
+        self.players = config.players
+        self.rng = np.random.default_rng(config.seed)
+        self.character: CharacterInfo = inspect_character(self.sport.character_path())
+
+        newton = _import_newton()
+        self._newton = newton
+        with wp.ScopedDevice(self.device):
+            self._build_model(newton)
+            self._build_solver(newton)
+            self._build_buffers()
+        self._graph = None
+        self._raw_graph = None
+
+    # ------------------------------------------------------------------ construction
+    def _build_model(self, newton) -> None:
+        char_path = self.sport.character_path()
+        player = _new_builder(newton)
+        try:
+            player.add_usd(str(char_path), enable_self_collisions=False)
+        except Exception as e:  # Newton raises many types for a bad file; name the file
+            raise AssetError(str(char_path), f"Newton could not import it ({type(e).__name__}: {e})") from None
+        if player.joint_count == 0 or player.joint_type[0] != newton.JointType.FREE:
+            raise AssetError(str(char_path), "the articulation root must be a floating (free) body")
+        self._player_builder = player
+
+        world = _new_builder(newton)
+        arena = self.sport.arena_path()
+        if not arena.is_file():
+            raise AssetError(str(arena), "arena file not found")
+        world.add_usd(str(arena), load_visual_shapes=False)
+        self._arena_shape_count = world.shape_count
+        for p, (pos, yaw) in enumerate(self.start_placements()):
+            world.add_builder(player, xform=wp.transform(wp.vec3(*pos), _yaw_quat(yaw)), label_prefix=f"p{p}")
+
+        scene = _new_builder(newton)
+        scene.replicate(world, self.worlds)
+        ground = newton.ModelBuilder.ShapeConfig(mu=self.sport.ground_friction)
+        scene.add_ground_plane(cfg=ground)
+        self.model = scene.finalize(device=self.device)
+
+        links = player.body_count
+        q_start = list(player.joint_q_start) + [player.joint_coord_count]
+        action_coords, lower, upper = [], [], []
+        for j, jt in enumerate(player.joint_type):
+            if jt != newton.JointType.D6:
+                continue
+            d0 = player.joint_qd_start[j]
+            for k in range(3):
+                action_coords.append(q_start[j] + k)
+                lower.append(player.joint_limit_lower[d0 + k])
+                upper.append(player.joint_limit_upper[d0 + k])
+        action_dim = len(action_coords)
+        if action_dim != self.character.action_dim:
+            raise AssetError(str(char_path), f"Newton imported {action_dim // 3} 3-DoF joints, "
+                                             f"the file declares {len(self.character.joints)}")
+        coords_pp, dofs_pp = player.joint_coord_count, player.joint_dof_count
+        self.layout = Layout(
+            players=self.players,
+            links=links,
+            action_dim=action_dim,
+            bodies_per_world=self.model.body_count // self.worlds,
+            coords_per_world=self.model.joint_coord_count // self.worlds,
+            dofs_per_world=self.model.joint_dof_count // self.worlds,
+            coords_per_player=coords_pp,
+            dofs_per_player=dofs_pp,
+            link_names=tuple(label.rsplit("/", 1)[-1] for label in player.body_label),
+        )
+        assert self.layout.coords_per_world == self.players * coords_pp
+        # Player p's coordinates start at p * coords_pp inside its world (players added in order).
+        per_player = np.asarray(action_coords, dtype=np.int32)
+        self._target_coord = wp.array(
+            np.concatenate([per_player + p * coords_pp for p in range(self.players)]), dtype=wp.int32
+        )
+        self._limit_lower = wp.array(np.tile(np.asarray(lower, np.float32), self.players), dtype=wp.float32)
+        self._limit_upper = wp.array(np.tile(np.asarray(upper, np.float32), self.players), dtype=wp.float32)
+        self.joint_limits = (np.asarray(lower, np.float32), np.asarray(upper, np.float32))
+
+    def start_placements(self) -> list[tuple[tuple[float, float, float], float]]:
+        """Nominal (position, yaw) per player: facing each other along X across the centre."""
+        if self.players == 1:
+            return [((0.0, 0.0, 0.0), 0.0)]
+        half = 0.5 * self.sport.start_distance
+        return [((-half, 0.0, 0.0), 0.0), ((half, 0.0, 0.0), np.pi)]
+
+    def _build_solver(self, newton) -> None:
+        sim = self.sim
+        self.solver = newton.solvers.SolverMuJoCo(
+            self.model,
+            use_mujoco_contacts=sim.use_mujoco_contacts,
+            njmax=sim.njmax,
+            nconmax=sim.nconmax,
+            iterations=sim.iterations,
+            ls_iterations=sim.ls_iterations,
+        )
+        self.state_0 = self.model.state()
+        self.state_1 = self.model.state()
+        self.control = self.model.control()
+        newton.eval_fk(self.model, self.model.joint_q, self.model.joint_qd, self.state_0)
+        rigid_max = self.solver.get_max_contact_count() if sim.use_mujoco_contacts else None
+        self.collision = newton.CollisionPipeline(self.model, rigid_contact_max=rigid_max, soft_contact_max=0)
+        self.contacts = self.collision.contacts()
+        self.observables = self.solver.observables(
+            kinds={self.solver.ObservableKind.CONTACT_F}, contacts=self.contacts
+        )
+        self._build_sensor(newton)
+
+    def _shape_indices(self, role: str) -> list[int]:
+        """Model shape indices of every player's shapes tagged ``role``, all worlds."""
+        wanted = set(self.character.role_shapes[role])
+        local = [i for i, label in enumerate(self._player_builder.shape_label) if label in wanted]
+        per_player = self._player_builder.shape_count
+        starts = self.model.shape_world_start.numpy()
+        out = []
+        for w in range(self.worlds):
+            first_player_shape = starts[w] + self._arena_shape_count
+            out += [int(first_player_shape + p * per_player + i) for p in range(self.players) for i in local]
+        return out
+
+    def _shape_player(self, shapes: np.ndarray) -> np.ndarray:
+        body = self.model.shape_body.numpy()[shapes]
+        local = body % self.layout.bodies_per_world
+        return local // self.layout.links
+
+    def _build_sensor(self, newton) -> None:
+        from newton.sensors import SensorContact
+
+        strikers = self._shape_indices("striker")
+        targets = self._shape_indices("target")
+        per_world_players = self.worlds * self.players
+        if not strikers or not targets:
+            raise AssetError(str(self.sport.character_path()), "tagged striker/target shapes were not imported")
+        self.sensor = SensorContact(
+            self.model, sensing_shapes=strikers, counterpart_shapes=targets, request_contact_attributes=False
+        )
+        rows = np.asarray(self.sensor.sensing_indices, dtype=np.int64)
+        bodies = self.model.shape_body.numpy()[rows]
+        world_of_row = bodies // self.layout.bodies_per_world
+        player_of_row = self._shape_player(rows)
+        cols = self.sensor.force_matrix.shape[1]
+        col_is_opp = np.zeros((len(rows), cols), dtype=np.int32)
+        for r, counterpart in enumerate(self.sensor.counterpart_indices):
+            owners = self._shape_player(np.asarray(counterpart, dtype=np.int64))
+            col_is_opp[r, : len(counterpart)] = owners != player_of_row[r]
+        self._row_slot = wp.array((world_of_row * self.players + player_of_row).astype(np.int32), dtype=wp.int32)
+        self._col_is_opponent = wp.array(col_is_opp, dtype=wp.int32)
+        self._force_now = wp.zeros(per_world_players, dtype=wp.float32)
+        self.strike_force = wp.zeros(per_world_players, dtype=wp.float32)
+        self.striker_shapes, self.target_shapes = strikers, targets
+
+    def _build_buffers(self) -> None:
+        rows = self.worlds * self.players
+        lay = self.layout
+        self.actions = wp.zeros((rows, lay.action_dim), dtype=wp.float32)
+        self.body_state = wp.zeros((rows, lay.body_state_dim), dtype=wp.float32)
+        self.facing = wp.zeros(rows, dtype=wp.transform)
+        self._reset_mask = wp.zeros(self.worlds, dtype=wp.bool)
+        self._art_mask = wp.zeros(rows, dtype=wp.bool)
+        self._solver_mask = wp.zeros(self.worlds + 1, dtype=wp.bool)
+        self._reset_q = wp.zeros((self.worlds, lay.coords_per_world), dtype=wp.float32)
+        self._reset_qd = wp.zeros((self.worlds, lay.dofs_per_world), dtype=wp.float32)
+        self._compute_body_state()
+
+    # ------------------------------------------------------------------ torch views
+    def torch_views(self) -> dict:
+        """Zero-copy torch tensors of the device buffers, shaped (worlds, players, ...)."""
+        shape = (self.worlds, self.players)
+        return {
+            "actions": wp.to_torch(self.actions).view(*shape, -1),
+            "body_state": wp.to_torch(self.body_state).view(*shape, -1),
+            "strike_force": wp.to_torch(self.strike_force).view(*shape),
+        }
+
+    # ------------------------------------------------------------------ stepping
+    def _physics_substeps(self, with_sensor: bool) -> None:
+        sim = self.sim
+        for _ in range(sim.substeps):
+            if not sim.use_mujoco_contacts:
+                self.collision.collide(self.state_0, self.contacts)
+            obs = self.observables if with_sensor else None
+            self.solver.step(self.state_0, self.state_1, self.control, self.contacts, sim.physics_dt,
+                             observables=obs)
+            self.state_0, self.state_1 = self.state_1, self.state_0
+            if with_sensor and (sim.contact_every_substep or _ == sim.substeps - 1):
+                self._sample_contacts()
+        if sim.substeps % 2:
+            # An odd number of swaps would leave the result in the other buffer; graphs need the
+            # same buffer at the start of every replay.
+            self.state_1.assign(self.state_0)
+            self.state_0, self.state_1 = self.state_1, self.state_0
+
+    def _sample_contacts(self) -> None:
+        self.sensor.update(self.state_0, self.contacts, observables=self.observables)
+        fm = self.sensor.force_matrix
+        wp.launch(reduce_strike_forces, dim=fm.shape,
+                  inputs=[fm, self.sensor.force_matrix_friction, self._row_slot, self._col_is_opponent],
+                  outputs=[self._force_now])
+        wp.launch(keep_max_and_clear, dim=self.strike_force.shape[0], inputs=[self._force_now, self.strike_force])
+
+    def _apply_actions(self) -> None:
+        lay = self.layout
+        wp.launch(
+            actions_to_targets,
+            dim=(self.worlds * self.players, lay.action_dim),
+            inputs=[self.actions, self._target_coord, self._limit_lower, self._limit_upper,
+                    lay.coords_per_world, self.players, self.sim.action_range],
+            outputs=[self.control.joint_target_q],
+        )
+
+    def _compute_body_state(self) -> None:
+        lay = self.layout
+        m = self.model
+        wp.launch(
+            bs_kernels.compute_body_state,
+            dim=self.worlds * self.players,
+            inputs=[self.state_0.body_q, self.state_0.body_qd, m.body_com, m.body_mass,
+                    lay.bodies_per_world, lay.links, self.players],
+            outputs=[self.body_state, self.facing],
+        )
+
+    def _control_step(self) -> None:
+        self.strike_force.zero_()
+        self._apply_actions()
+        self._physics_substeps(with_sensor=True)
+        self._compute_body_state()
+
+    def _use_graph(self) -> bool:
+        return self.device.is_cuda and wp.is_mempool_enabled(self.device)
+
+    def step(self, actions=None) -> None:
+        """One 30 Hz control step for every world. ``actions`` (optional) is copied into
+        :attr:`actions` first; writing into ``torch_views()["actions"]`` in place is cheaper."""
+        if actions is not None:
+            self._copy_actions(actions)
+        with wp.ScopedDevice(self.device):
+            if self._use_graph():
+                if self._graph is None:
+                    self._control_step()  # eager warm-up compiles and allocates before capture
+                    with wp.ScopedCapture() as capture:
+                        self._control_step()
+                    self._graph = capture.graph
+                    return  # the captured run already advanced one step; keep step counts exact
+                wp.capture_launch(self._graph)
+            else:
+                self._control_step()
+
+    def raw_step(self) -> None:
+        """The physics substeps of one control step, nothing else: the benchmark's baseline."""
+        with wp.ScopedDevice(self.device):
+            if self._use_graph():
+                if self._raw_graph is None:
+                    self._physics_substeps(with_sensor=False)
+                    with wp.ScopedCapture() as capture:
+                        self._physics_substeps(with_sensor=False)
+                    self._raw_graph = capture.graph
+                    return
+                wp.capture_launch(self._raw_graph)
+            else:
+                self._physics_substeps(with_sensor=False)
+
+    def _copy_actions(self, actions) -> None:
+        a = np.asarray(actions, dtype=np.float32) if not hasattr(actions, "__cuda_array_interface__") else actions
+        if hasattr(a, "shape") and tuple(a.shape)[-1] != self.layout.action_dim:
+            raise WarpduelError(f"actions must have {self.layout.action_dim} values per player, got shape {tuple(a.shape)}")
+        src = wp.from_torch(a.reshape(-1, self.layout.action_dim).contiguous()) if hasattr(a, "is_cuda") \
+            else wp.array(np.reshape(a, (-1, self.layout.action_dim)), dtype=wp.float32, device=self.device)
+        wp.copy(self.actions, src)
+
+    # ------------------------------------------------------------------ resets
+    def default_joint_state(self) -> tuple[np.ndarray, np.ndarray]:
+        """The model's start state, (worlds, players, coords) and (worlds, players, dofs)."""
+        lay = self.layout
+        q = self.model.joint_q.numpy().reshape(self.worlds, self.players, lay.coords_per_player)
+        qd = self.model.joint_qd.numpy().reshape(self.worlds, self.players, lay.dofs_per_player)
+        return q.copy(), qd.copy()
+
+    def sample_start_states(self) -> tuple[np.ndarray, np.ndarray]:
+        """Start states with seeded jitter of root position and heading (for randomised starts)."""
+        q, qd = self.default_joint_state()
+        sport = self.sport
+        n = (self.worlds, self.players)
+        q[..., 0:2] += self.rng.uniform(-sport.start_jitter_pos, sport.start_jitter_pos, size=n + (2,))
+        dyaw = self.rng.uniform(-sport.start_jitter_yaw, sport.start_jitter_yaw, size=n)
+        base = np.array([yaw for _, yaw in self.start_placements()])[None, :]
+        yaw = base + dyaw
+        q[..., 3:7] = np.stack([np.zeros_like(yaw), np.zeros_like(yaw), np.sin(yaw / 2), np.cos(yaw / 2)], -1)
+        return q, qd
+
+    def reset(self, mask, joint_q, joint_qd) -> None:
+        """Set the joint state of the worlds where ``mask`` is true; other worlds are untouched.
+
+        ``joint_q``: (worlds, players, coords_per_player), root as (x, y, z, qx, qy, qz, qw) then
+        the 3-DoF joint angles; ``joint_qd``: (worlds, players, dofs_per_player). numpy or torch.
+        """
+        lay = self.layout
+        with wp.ScopedDevice(self.device):
+            self._reset_mask.assign(wp.array(np.asarray(mask, dtype=bool).reshape(self.worlds), dtype=wp.bool)
+                                    if not hasattr(mask, "is_cuda") else wp.from_torch(mask.bool()))
+            self._reset_q.assign(self._as_warp(joint_q, (self.worlds, lay.coords_per_world)))
+            self._reset_qd.assign(self._as_warp(joint_qd, (self.worlds, lay.dofs_per_world)))
+            wp.launch(write_masked_joint_state, dim=(self.worlds, max(lay.coords_per_world, lay.dofs_per_world)),
+                      inputs=[self._reset_mask, self._reset_q, self._reset_qd],
+                      outputs=[self.state_0.joint_q, self.state_0.joint_qd])
+            wp.launch(expand_world_mask, dim=self.worlds * self.players,
+                      inputs=[self._reset_mask, self.players],
+                      outputs=[self._art_mask, self._solver_mask, self.strike_force])
+            self._newton.eval_fk(self.model, self.state_0.joint_q, self.state_0.joint_qd, self.state_0,
+                                 mask=self._art_mask)
+            self.solver.reset(self.state_0, world_mask=self._solver_mask, flags=0)
+            self._compute_body_state()
+
+    def _as_warp(self, x, shape) -> wp.array:
+        if hasattr(x, "is_cuda"):
+            return wp.from_torch(x.reshape(shape).contiguous().float())
+        return wp.array(np.asarray(x, dtype=np.float32).reshape(shape), dtype=wp.float32, device=self.device)
