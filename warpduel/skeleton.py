@@ -175,10 +175,12 @@ def boxer() -> CharacterSpec:
 
 def fencer() -> CharacterSpec:
     """The fencer's blade is a collision shape of the right wrist link (a fixed attachment), so
-    the link count stays 20; its 0.5 kg is added to that link."""
+    the link count stays 20; its 0.5 kg is added to that link. It continues the forearm's line
+    (down at rest), so raising the arm forward levels the blade at the opponent."""
     links = _skeleton(hand_radius=0.04)
-    blade = Shape("capsule", (0.04 + BLADE_LENGTH / 2, 0, -0.06), radius=BLADE_RADIUS,
-                  height=BLADE_LENGTH - 2 * BLADE_RADIUS, axis="X", role="striker", name="blade")
+    hand_bottom = -0.06 - 0.04
+    blade = Shape("capsule", (0, 0, hand_bottom - BLADE_LENGTH / 2), radius=BLADE_RADIUS,
+                  height=BLADE_LENGTH - 2 * BLADE_RADIUS, axis="Z", role="striker", name="blade")
     out = []
     for link in links:
         if link.name == "rwrist":

@@ -13,6 +13,8 @@ from dataclasses import dataclass
 import numpy as np
 import warp as wp
 
+wp.config.quiet = True  # no per-module compile chatter in CLI output
+
 from warpduel.character import CharacterInfo, inspect_character
 from warpduel.config import SimConfig, SportConfig, WorldConfig
 from warpduel.errors import AssetError, WarpduelError
@@ -38,6 +40,11 @@ class Layout:
     coords_per_player: int
     dofs_per_player: int
     link_names: tuple[str, ...]
+    joint_names: tuple[str, ...]  # child link of each 3-DoF joint, in action order
+
+    def action_index(self, joint: str, axis: int) -> int:
+        """Slot of ``joint``'s rotation about ``axis`` (0=X, 1=Y, 2=Z) in a player's action."""
+        return 3 * self.joint_names.index(joint) + axis
 
     @property
     def body_state_dim(self) -> int:
@@ -116,10 +123,11 @@ class DuelWorld:
 
         links = player.body_count
         q_start = list(player.joint_q_start) + [player.joint_coord_count]
-        action_coords, lower, upper = [], [], []
+        action_coords, lower, upper, joint_names = [], [], [], []
         for j, jt in enumerate(player.joint_type):
             if jt != newton.JointType.D6:
                 continue
+            joint_names.append(player.body_label[player.joint_child[j]].rsplit("/", 1)[-1])
             d0 = player.joint_qd_start[j]
             for k in range(3):
                 action_coords.append(q_start[j] + k)
@@ -140,6 +148,7 @@ class DuelWorld:
             coords_per_player=coords_pp,
             dofs_per_player=dofs_pp,
             link_names=tuple(label.rsplit("/", 1)[-1] for label in player.body_label),
+            joint_names=tuple(joint_names),
         )
         assert self.layout.coords_per_world == self.players * coords_pp
         # Player p's coordinates start at p * coords_pp inside its world (players added in order).

@@ -263,8 +263,9 @@ def _parse_hierarchy(lines: list[str], source: str) -> list[_Joint]:
     joint(-1, line)
     if pos < len(tokens):
         tok, line = tokens[pos]
-        problem = "more than one ROOT is not supported" if tok.upper() == "ROOT" else f"unexpected {tok[:40]!r} after the root joint"
-        raise fail(problem, line)
+        if tok.upper() == "ROOT":
+            raise fail("more than one ROOT is not supported", line)
+        raise fail(f"unexpected {tok[:40]!r} after the root joint", line)
     return joints
 
 
@@ -310,7 +311,8 @@ def _parse_motion(lines: list[str], motion_at: int, ncols: int, source: str) -> 
         at.append(n + 1)
     if len(rows) != declared:
         line = frames_at + 1 if len(rows) < declared else at[declared]
-        raise MotionError(source, f"'Frames: {declared}' but the file has {len(rows)} frames (truncated file?)", line=line)
+        problem = f"'Frames: {declared}' but the file has {len(rows)} frames (truncated file?)"
+        raise MotionError(source, problem, line=line)
     try:
         data = np.array(rows, dtype=np.float64)
         bad = np.flatnonzero(~np.isfinite(data).all(axis=1))

@@ -70,7 +70,8 @@ class Mocap:
             or (self.joint_translations is not None and self.joint_translations.shape != (f, j, 3))
         ):
             raise ValueError("Mocap arrays have inconsistent shapes")
-        if j == 0 or self.parents[0] != -1 or np.any(self.parents[1:] < 0) or np.any(self.parents[1:] >= np.arange(1, j)):
+        below = self.parents[1:]
+        if j == 0 or self.parents[0] != -1 or np.any(below < 0) or np.any(below >= np.arange(1, j)):
             raise ValueError("Mocap joints must be sorted parents-first with a single root at index 0")
 
     @property

@@ -1,0 +1,3 @@
+from warpduel.cli.main import run
+
+run()

@@ -1,0 +1,135 @@
+"""The ``warpduel`` command line (typer). Thin: parse, build configs, call the library."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+from typing import Optional
+
+import typer
+from rich.console import Console
+from rich.table import Table
+
+from warpduel import __version__
+from warpduel.errors import WarpduelError
+
+app = typer.Typer(
+    name="warpduel",
+    help="Physically simulated humanoids that box and fence (Won et al. 2021) on Warp + Newton.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+console = Console()
+err_console = Console(stderr=True)
+
+
+def _version(value: bool) -> None:
+    if value:
+        typer.echo(f"warpduel {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def main(
+    version: bool = typer.Option(False, "--version", callback=_version, is_eager=True, help="Print the version and exit."),
+) -> None:
+    """warpduel: pretrain imitation policies, transfer them to two-player bouts, export USD."""
+
+
+def _parse_worlds(text: str) -> list[int]:
+    try:
+        values = [int(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise WarpduelError(f"--worlds must be a comma-separated list of integers, got {text!r}") from None
+    if not values or any(v < 1 for v in values):
+        raise WarpduelError(f"--worlds needs positive world counts, got {text!r}")
+    return values
+
+
+def _default_device() -> str:
+    import warp as wp
+
+    return "cuda:0" if wp.is_cuda_available() else "cpu"
+
+
+def _check_device(device: str) -> str:
+    import warp as wp
+
+    try:
+        return str(wp.get_device(device))
+    except Exception:
+        raise WarpduelError(f"device {device!r} is not available",
+                            hint="use cpu, or cuda:N on a machine with an NVIDIA GPU") from None
+
+
+@app.command()
+def bench(
+    sport: str = typer.Option("boxing", help="boxing or fencing."),
+    worlds: str = typer.Option("1024,4096,8192", help="Comma-separated world counts (each world holds two players)."),
+    device: Optional[str] = typer.Option(None, help="cpu or cuda:N (default: the GPU when present, else cpu)."),
+    steps: int = typer.Option(0, help="Timed control steps per measurement (default: 200 on GPU, 5 on CPU)."),
+    as_json: bool = typer.Option(False, "--json", help="Print one JSON object per row instead of a table."),
+) -> None:
+    """Time the raw Newton control step and the full world step in one run; print both and their ratio."""
+    from warpduel.bench import bench_one
+    from warpduel.config import sport_config
+
+    sport_config(sport)
+    counts = _parse_worlds(worlds)
+    device = _check_device(device or _default_device())
+    steps = steps or (200 if device.startswith("cuda") else 5)
+    if steps < 1:
+        raise WarpduelError("--steps must be positive")
+    rows = []
+    with console.status("benchmarking…", spinner="dots") if not as_json else _nullcontext():
+        for n in counts:
+            row = bench_one(sport, n, device, steps)
+            rows.append(row)
+            if as_json:
+                print(json.dumps(row.as_dict()), flush=True)
+    if not as_json:
+        table = Table(title=f"warpduel bench — {sport}, {device}, {steps} control steps (16 substeps each)")
+        for col in ("worlds", "raw steps/s", "env steps/s", "ratio", "build s"):
+            table.add_column(col, justify="right")
+        for r in rows:
+            table.add_row(str(r.worlds), f"{r.raw_steps_per_s:,.0f}", f"{r.env_steps_per_s:,.0f}",
+                          f"{r.ratio:.3f}", f"{r.build_s:.1f}")
+        console.print(table)
+
+
+class _nullcontext:
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        return False
+
+
+def run() -> None:
+    """Console-script entry: user errors become one line on stderr and exit code 2."""
+    try:
+        app(standalone_mode=False)
+    except WarpduelError as e:
+        err_console.print(f"[bold red]warpduel error:[/] {e}", highlight=False, markup=True)
+        sys.exit(2)
+    except typer.Exit as e:
+        sys.exit(e.exit_code)
+    except typer.Abort:
+        err_console.print("aborted")
+        sys.exit(130)
+    except KeyboardInterrupt:
+        err_console.print("interrupted")
+        sys.exit(130)
+    except Exception as e:  # click usage errors
+        import click
+
+        if isinstance(e, click.exceptions.ClickException):
+            e.show()
+            sys.exit(e.exit_code)
+        raise
+
+
+if __name__ == "__main__":
+    run()
