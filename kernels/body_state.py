@@ -20,6 +20,38 @@ def body_state_dim(links: int) -> int:
     return links * PER_LINK + COM_DIM
 
 
+@wp.func
+def write_link_state(
+    out: wp.array2d[wp.float32], row: int, link: int, to_facing: wp.transform,
+    x: wp.transform, v: wp.vec3, w: wp.vec3,
+):
+    """Write one link's 13 values (world pose x, COM velocity v, angular velocity w)."""
+    rot = wp.transform_get_rotation(to_facing)
+    p_local = wp.transform_point(to_facing, wp.transform_get_translation(x))
+    q_local = canonical_quat(rot * wp.transform_get_rotation(x))
+    v_local = wp.quat_rotate(rot, v)
+    w_local = wp.quat_rotate(rot, w)
+    o = link * PER_LINK
+    for i in range(3):
+        out[row, o + i] = p_local[i]
+        out[row, o + 7 + i] = v_local[i]
+        out[row, o + 10 + i] = w_local[i]
+    for i in range(4):
+        out[row, o + 3 + i] = q_local[i]
+
+
+@wp.func
+def write_com_state(
+    out: wp.array2d[wp.float32], row: int, links: int, to_facing: wp.transform, com: wp.vec3, com_vel: wp.vec3
+):
+    com_local = wp.transform_point(to_facing, com)
+    vel_local = wp.quat_rotate(wp.transform_get_rotation(to_facing), com_vel)
+    o = links * PER_LINK
+    for i in range(3):
+        out[row, o + i] = com_local[i]
+        out[row, o + 3 + i] = vel_local[i]
+
+
 @wp.kernel
 def compute_body_state(
     body_q: wp.array[wp.transform],
@@ -38,8 +70,7 @@ def compute_body_state(
     first = world * bodies_per_world + player * links
     frame = facing_frame(body_q[first])
     facing[row] = frame
-    inv = wp.transform_inverse(frame)
-    inv_rot = wp.transform_get_rotation(inv)
+    to_facing = wp.transform_inverse(frame)
     com = wp.vec3(0.0)
     com_vel = wp.vec3(0.0)
     mass = float(0.0)
@@ -47,25 +78,9 @@ def compute_body_state(
         b = first + l
         x = body_q[b]
         v = wp.spatial_top(body_qd[b])
-        w = wp.spatial_bottom(body_qd[b])
-        p_local = wp.transform_point(inv, wp.transform_get_translation(x))
-        q_local = canonical_quat(inv_rot * wp.transform_get_rotation(x))
-        v_local = wp.quat_rotate(inv_rot, v)
-        w_local = wp.quat_rotate(inv_rot, w)
-        o = l * PER_LINK
-        for i in range(3):
-            out[row, o + i] = p_local[i]
-            out[row, o + 7 + i] = v_local[i]
-            out[row, o + 10 + i] = w_local[i]
-        for i in range(4):
-            out[row, o + 3 + i] = q_local[i]
+        write_link_state(out, row, l, to_facing, x, v, wp.spatial_bottom(body_qd[b]))
         m = body_mass[b]
         com += m * wp.transform_point(x, body_com[b])
         com_vel += m * v
         mass += m
-    com_local = wp.transform_point(inv, com / mass)
-    com_vel_local = wp.quat_rotate(inv_rot, com_vel / mass)
-    o = links * PER_LINK
-    for i in range(3):
-        out[row, o + i] = com_local[i]
-        out[row, o + 3 + i] = com_vel_local[i]
+    write_com_state(out, row, links, to_facing, com / mass, com_vel / mass)
