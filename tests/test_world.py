@@ -1,0 +1,159 @@
+"""Duel worlds on CPU with real Newton/MuJoCo-Warp: standing, strikes, invariance, determinism, resets."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import warp as wp
+
+from tests.conftest import PUNCH_DISTANCE, THRUST_DISTANCE
+from warpduel.config import BOXING, WorldConfig
+from warpduel.world import DuelWorld
+
+
+def _rest(world):
+    q, qd = world.default_joint_state()
+    world.reset(np.ones(world.worlds, bool), q, qd)
+    return q, qd
+
+
+@pytest.mark.parametrize("fixture", ["boxing_world", "fencing_world"])
+def test_zero_actions_stand_for_two_seconds(fixture, request):
+    world = request.getfixturevalue(fixture)
+    _rest(world)
+    root = lambda: world.state_0.body_q.numpy()[:: world.layout.links, 2]  # noqa: E731
+    z0 = root()
+    for _ in range(2 * world.sim.control_hz):
+        world.step(np.zeros(world.actions.shape, np.float32))
+    assert np.all(np.abs(root() - z0) <= 0.1 * z0), (z0, root())
+
+
+def _strike(world, side, lateral_offset, steps=30):
+    """Player 0 of world 0 raises one straight arm forward; everyone else holds the rest pose.
+    Player 1 is shifted sideways so that arm points at its centre line."""
+    q, qd = world.default_joint_state()
+    q[:, 1, 1] += lateral_offset
+    world.reset(np.ones(world.worlds, bool), q, qd)
+    lay = world.layout
+    actions = np.zeros(world.actions.shape, np.float32).reshape(world.worlds, world.players, -1)
+    actions[0, 0, lay.action_index(f"{side}shoulder", 1)] = -1.57  # flex the shoulder: arm forward
+    peak = np.zeros((world.worlds, world.players))
+    for _ in range(steps):
+        world.step(actions)
+        peak = np.maximum(peak, world.strike_force.numpy().reshape(peak.shape))
+    return peak
+
+
+def test_scripted_punch_hits_only_the_right_slot(boxing_world):
+    peak = _strike(boxing_world, "l", lateral_offset=0.21)  # left glove is at y = +0.21
+    assert peak[0, 0] > 1.0, peak
+    others = peak.copy()
+    others[0, 0] = 0.0
+    assert np.all(others == 0.0), peak
+
+
+def test_scripted_thrust_hits_only_the_right_slot(fencing_world):
+    peak = _strike(fencing_world, "r", lateral_offset=-0.21)  # the blade is in the right hand
+    assert peak[0, 0] > 1.0, peak
+    others = peak.copy()
+    others[0, 0] = 0.0
+    assert np.all(others == 0.0), peak
+
+
+def _yaw_transform_state(world, yaw, shift):
+    """Move and turn every body of the model about the vertical axis."""
+    c, s = np.cos(yaw), np.sin(yaw)
+    rot = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+    qz = np.array([0, 0, np.sin(yaw / 2), np.cos(yaw / 2)])
+    bq = world.state_0.body_q.numpy().astype(np.float64)
+    bqd = world.state_0.body_qd.numpy().astype(np.float64)
+    from warpduel.motion.quat import quat_mul
+
+    bq[:, :3] = bq[:, :3] @ rot.T + shift
+    bq[:, 3:7] = quat_mul(np.broadcast_to(qz, bq[:, 3:7].shape), bq[:, 3:7])
+    bqd[:, :3] = bqd[:, :3] @ rot.T
+    bqd[:, 3:6] = bqd[:, 3:6] @ rot.T
+    world.state_0.body_q.assign(bq.astype(np.float32))
+    world.state_0.body_qd.assign(bqd.astype(np.float32))
+
+
+def test_body_state_invariant_to_vertical_rotation_and_translation(boxing_world):
+    world = boxing_world
+    _rest(world)
+    rng = np.random.default_rng(3)
+    for _ in range(4):  # non-trivial poses and velocities
+        world.step(rng.uniform(-0.5, 0.5, world.actions.shape).astype(np.float32))
+    world._compute_body_state()
+    before = world.body_state.numpy().copy()
+    assert np.abs(before).max() > 0.1
+    _yaw_transform_state(world, yaw=1.1, shift=np.array([0.7, -1.3, 0.0]))
+    world._compute_body_state()
+    after = world.body_state.numpy()
+    np.testing.assert_allclose(after, before, atol=2e-5)
+    assert before.shape[1] == 266
+
+
+def _run(seed, steps=6):
+    world = DuelWorld(WorldConfig(sport=BOXING, worlds=2, players=2, seed=seed), device="cpu")
+    q, qd = world.sample_start_states()
+    world.reset(np.ones(2, bool), q, qd)
+    rng = np.random.default_rng(seed)
+    for _ in range(steps):
+        world.step(rng.uniform(-1, 1, world.actions.shape).astype(np.float32))
+    return world.state_0.joint_q.numpy(), world.body_state.numpy()
+
+
+def test_same_seed_same_states_different_seed_differs():
+    q_a, bs_a = _run(7)
+    q_b, bs_b = _run(7)
+    np.testing.assert_array_equal(q_a, q_b)
+    np.testing.assert_array_equal(bs_a, bs_b)
+    q_c, _ = _run(8)
+    assert not np.array_equal(q_a, q_c)
+
+
+def test_masked_reset_touches_only_masked_worlds(boxing_world):
+    world = boxing_world
+    _rest(world)
+    rng = np.random.default_rng(5)
+    for _ in range(3):
+        world.step(rng.uniform(-1, 1, world.actions.shape).astype(np.float32))
+    lay = world.layout
+    q_before = world.state_0.joint_q.numpy().reshape(world.worlds, -1).copy()
+    qd_before = world.state_0.joint_qd.numpy().reshape(world.worlds, -1).copy()
+    body_before = world.state_0.body_q.numpy().reshape(world.worlds, lay.bodies_per_world, 7).copy()
+    bs_before = world.body_state.numpy().reshape(world.worlds, world.players, -1).copy()
+
+    q_new, qd_new = world.default_joint_state()
+    q_new[..., 0] += 0.25  # a distinguishable pose: both players shifted along X
+    qd_new[..., 6:] = 0.1
+    world.reset(np.array([True, False]), q_new, qd_new)
+
+    q_after = world.state_0.joint_q.numpy().reshape(world.worlds, -1)
+    qd_after = world.state_0.joint_qd.numpy().reshape(world.worlds, -1)
+    body_after = world.state_0.body_q.numpy().reshape(world.worlds, lay.bodies_per_world, 7)
+    np.testing.assert_array_equal(q_after[0], q_new[0].reshape(-1))
+    np.testing.assert_array_equal(qd_after[0], qd_new[0].reshape(-1))
+    np.testing.assert_array_equal(q_after[1], q_before[1])
+    np.testing.assert_array_equal(qd_after[1], qd_before[1])
+    np.testing.assert_array_equal(body_after[1], body_before[1])
+    assert not np.allclose(body_after[0], body_before[0])
+    # world 0's root moved to the requested position by forward kinematics
+    np.testing.assert_allclose(body_after[0, 0, :3], q_new[0, 0, :3], atol=1e-6)
+    bs_after = world.body_state.numpy().reshape(world.worlds, world.players, -1)
+    np.testing.assert_array_equal(bs_after[1], bs_before[1])
+
+
+def test_torch_views_share_memory(boxing_world):
+    views = boxing_world.torch_views()
+    assert tuple(views["body_state"].shape) == (2, 2, 266)
+    views["actions"][1, 0, 0] = 0.5
+    assert boxing_world.actions.numpy()[2, 0] == pytest.approx(0.5)
+    views["actions"].zero_()
+
+
+def test_distances_used_by_the_strike_tests_are_the_start_distance(boxing_world, fencing_world):
+    for world, d in ((boxing_world, PUNCH_DISTANCE), (fencing_world, THRUST_DISTANCE)):
+        q, _ = world.default_joint_state()
+        assert q[0, 1, 0] - q[0, 0, 0] == pytest.approx(d)
+        assert wp.get_device(world.device).is_cpu
