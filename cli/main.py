@@ -70,13 +70,25 @@ def bench(
     worlds: str = typer.Option("1024,4096,8192", help="Comma-separated world counts (each world holds two players)."),
     device: Optional[str] = typer.Option(None, help="cpu or cuda:N (default: the GPU when present, else cpu)."),
     steps: int = typer.Option(0, help="Timed control steps per measurement (default: 200 on GPU, 5 on CPU)."),
+    character: Optional[Path] = typer.Option(
+        None, help="A character USD of your own (same conventions as assets/usd/boxer.usda)."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object per row instead of a table."),
 ) -> None:
-    """Time the raw Newton control step and the full world step in one run; print both and their ratio."""
+    """Time the raw Newton control step and the full world step in one run; print both and their ratio.
+
+    raw = the 16 physics substeps of a 30 Hz control step (MuJoCo-Warp); env = the whole world step
+    (actions -> PD targets -> substeps with contact sensing -> body state). ratio = env / raw.
+    """
+    import dataclasses
+
     from warpduel.bench import bench_one
+    from warpduel.character import inspect_character
     from warpduel.config import sport_config
 
-    sport_config(sport)
+    sport_cfg = sport_config(sport)
+    if character is not None:
+        inspect_character(character)  # fail fast, before any compile
+        sport_cfg = dataclasses.replace(sport_cfg, character=str(character))
     counts = _parse_worlds(worlds)
     device = _check_device(device or _default_device())
     steps = steps or (200 if device.startswith("cuda") else 5)
@@ -85,7 +97,7 @@ def bench(
     rows = []
     with console.status("benchmarking…", spinner="dots") if not as_json else _nullcontext():
         for n in counts:
-            row = bench_one(sport, n, device, steps)
+            row = bench_one(sport_cfg, n, device, steps)
             rows.append(row)
             if as_json:
                 print(json.dumps(row.as_dict()), flush=True)
@@ -112,7 +124,8 @@ def run() -> None:
     try:
         app(standalone_mode=False)
     except WarpduelError as e:
-        err_console.print(f"[bold red]warpduel error:[/] {e}", highlight=False, markup=True)
+        # plain print: rich would wrap a long path over several lines
+        print(f"warpduel error: {e}", file=sys.stderr)
         sys.exit(2)
     except typer.Exit as e:
         sys.exit(e.exit_code)

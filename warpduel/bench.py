@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 import warp as wp
 
-from warpduel.config import SimConfig, WorldConfig, sport_config
+from warpduel.config import SimConfig, SportConfig, WorldConfig
 from warpduel.world import DuelWorld
 
 
@@ -41,10 +41,10 @@ def _timed(fn, steps: int, device) -> float:
     return time.perf_counter() - t0
 
 
-def bench_one(sport: str, worlds: int, device: str, steps: int, warmup: int = 3,
+def bench_one(sport: SportConfig, worlds: int, device: str, steps: int, warmup: int = 3,
               sim: SimConfig | None = None, repeats: int = 3) -> BenchRow:
     t0 = time.perf_counter()
-    world = DuelWorld(WorldConfig(sport=sport_config(sport), sim=sim or SimConfig(), worlds=worlds, players=2),
+    world = DuelWorld(WorldConfig(sport=sport, sim=sim or SimConfig(), worlds=worlds, players=2),
                       device=device)
     build_s = time.perf_counter() - t0
     rng = np.random.default_rng(0)
@@ -60,4 +60,4 @@ def bench_one(sport: str, worlds: int, device: str, steps: int, warmup: int = 3,
         env_t.append(_timed(world.step, steps, world.device))
     raw = worlds * steps / min(raw_t)
     env = worlds * steps / min(env_t)
-    return BenchRow(sport, worlds, str(world.device), steps, raw, env, env / raw, build_s)
+    return BenchRow(sport.name, worlds, str(world.device), steps, raw, env, env / raw, build_s)

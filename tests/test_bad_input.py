@@ -1,0 +1,85 @@
+"""Broken character files give one-line warpduel errors naming the file; the CLI exits non-zero."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import pytest
+
+from warpduel.character import inspect_character
+from warpduel.config import asset_path
+from warpduel.errors import AssetError
+
+
+def _edited(tmp_path, old: str, new: str, count: int = -1):
+    text = asset_path("boxer.usda").read_text()
+    assert old in text
+    path = tmp_path / "edited.usda"
+    path.write_text(text.replace(old, new, count))
+    return path
+
+
+def test_missing_file(tmp_path):
+    with pytest.raises(AssetError, match="not found"):
+        inspect_character(tmp_path / "nope.usda")
+
+
+def test_malformed_file(tmp_path):
+    path = tmp_path / "garbage.usda"
+    path.write_text("#usda 1.0\ndef Xform 'x' {{{{ this is not usd\n")
+    with pytest.raises(AssetError, match="not a readable USD") as e:
+        inspect_character(path)
+    assert str(path) in str(e.value) and "\n" not in str(e.value)
+
+
+def test_no_articulation(tmp_path):
+    path = _edited(tmp_path, 'prepend apiSchemas = ["PhysicsArticulationRootAPI"]', "")
+    with pytest.raises(AssetError, match="no articulation"):
+        inspect_character(path)
+
+
+def test_joint_without_limits(tmp_path):
+    # drop the rotY limit of every joint; the first joint checked is named in the error
+    path = _edited(tmp_path, '"PhysicsLimitAPI:rotY", ', "")
+    with pytest.raises(AssetError, match="has no limits on rotY"):
+        inspect_character(path)
+
+
+def test_no_target_tags(tmp_path):
+    path = _edited(tmp_path, 'custom token warpduel:role = "target"', "")
+    with pytest.raises(AssetError, match="no target tags"):
+        inspect_character(path)
+
+
+def test_unknown_role(tmp_path):
+    path = _edited(tmp_path, 'warpduel:role = "target"', 'warpduel:role = "tagret"', 1)
+    with pytest.raises(AssetError, match="unknown warpduel:role 'tagret'"):
+        inspect_character(path)
+
+
+def _cli(*args):
+    return subprocess.run([sys.executable, "-m", "warpduel.cli", *args], capture_output=True, text=True, timeout=300)
+
+
+def test_cli_reports_bad_character_in_one_line(tmp_path):
+    path = _edited(tmp_path, 'custom token warpduel:role = "target"', "")
+    res = _cli("bench", "--character", str(path), "--worlds", "1", "--steps", "1", "--device", "cpu")
+    assert res.returncode == 2
+    assert "Traceback" not in res.stderr
+    lines = [line for line in res.stderr.strip().splitlines() if line.strip()]
+    assert len(lines) == 1 and str(path.name) in lines[0] and "no target tags" in lines[0], res.stderr
+
+
+def test_cli_rejects_bad_flag_values():
+    res = _cli("bench", "--worlds", "0,abc", "--device", "cpu")
+    assert res.returncode == 2 and "Traceback" not in res.stderr and "--worlds" in res.stderr
+    res = _cli("bench", "--sport", "curling")
+    assert res.returncode == 2 and "unknown sport" in res.stderr
+
+
+def test_cli_version_and_help():
+    res = _cli("--version")
+    assert res.returncode == 0 and res.stdout.startswith("warpduel ")
+    res = _cli("bench", "--help")
+    assert res.returncode == 0 and "ratio" in res.stdout
