@@ -72,6 +72,8 @@ def bench(
     steps: int = typer.Option(0, help="Timed control steps per measurement (default: 200 on GPU, 5 on CPU)."),
     character: Optional[Path] = typer.Option(
         None, help="A character USD of your own (same conventions as assets/usd/boxer.usda)."),
+    config: Optional[Path] = typer.Option(None, help="TOML file with [sim] / [sport] overrides."),
+    set_: list[str] = typer.Option([], "--set", help="Override one setting, e.g. --set sim.use_mujoco_contacts=false."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object per row instead of a table."),
 ) -> None:
     """Time the raw Newton control step and the full world step in one run; print both and their ratio.
@@ -83,9 +85,14 @@ def bench(
 
     from warpduel.bench import bench_one
     from warpduel.character import inspect_character
-    from warpduel.config import sport_config
+    from warpduel.config import SimConfig, WorldConfig, load_toml, parse_overrides, replace_from_mapping, sport_config
 
-    sport_cfg = sport_config(sport)
+    cfg = WorldConfig(sport=sport_config(sport), sim=SimConfig())
+    if config is not None:
+        cfg = load_toml(cfg, config)
+    cfg = replace_from_mapping(cfg, parse_overrides(set_), "--set")
+    cfg.sim.validate()
+    sport_cfg = cfg.sport
     if character is not None:
         inspect_character(character)  # fail fast, before any compile
         sport_cfg = dataclasses.replace(sport_cfg, character=str(character))
@@ -97,7 +104,7 @@ def bench(
     rows = []
     with console.status("benchmarking…", spinner="dots") if not as_json else _nullcontext():
         for n in counts:
-            row = bench_one(sport_cfg, n, device, steps)
+            row = bench_one(sport_cfg, n, device, steps, sim=cfg.sim)
             rows.append(row)
             if as_json:
                 print(json.dumps(row.as_dict()), flush=True)

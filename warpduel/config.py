@@ -35,9 +35,9 @@ class SimConfig:
     iterations: int = 100
     ls_iterations: int = 50
     use_mujoco_contacts: bool = True
-    # Sample contact forces at every physics substep (max over the control step) so that a
-    # short impact between two control steps is not missed.
-    contact_every_substep: bool = True
+    # Sample contact forces every k physics substeps (and always at the last one), keeping the
+    # max over the control step, so that a short impact between two control steps is not missed.
+    contact_sample_every: int = 1
     action_range: float = 3.0  # rad, around the rest pose
 
     @property
@@ -59,6 +59,8 @@ class SimConfig:
             raise WarpduelError(
                 f"sim.physics_hz ({self.physics_hz}) must be a multiple of sim.control_hz ({self.control_hz})"
             )
+        if self.contact_sample_every < 1:
+            raise WarpduelError("sim.contact_sample_every must be at least 1")
         if self.action_range <= 0:
             raise WarpduelError("sim.action_range must be positive")
 
@@ -140,3 +142,22 @@ def load_toml(cfg: Any, path: Path) -> Any:
     except tomllib.TOMLDecodeError as e:
         raise WarpduelError(f"{path}: not valid TOML ({e})") from None
     return replace_from_mapping(cfg, data, str(path))
+
+
+def parse_overrides(items: list[str]) -> dict[str, Any]:
+    """``["sim.njmax=400", "sport.ground_friction=0.7"]`` → nested dict, values parsed as TOML."""
+    out: dict[str, Any] = {}
+    for item in items:
+        if "=" not in item:
+            raise WarpduelError(f"--set expects key=value, got {item!r}", hint="e.g. --set sim.njmax=400")
+        key, raw = item.split("=", 1)
+        try:
+            value = tomllib.loads(f"v = {raw.strip()}")["v"]
+        except tomllib.TOMLDecodeError:
+            value = raw.strip()  # bare words are strings
+        node = out
+        parts = key.strip().split(".")
+        for part in parts[:-1]:
+            node = node.setdefault(part, {})
+        node[parts[-1]] = value
+    return out

@@ -258,14 +258,16 @@ class DuelWorld:
     # ------------------------------------------------------------------ stepping
     def _physics_substeps(self, with_sensor: bool) -> None:
         sim = self.sim
-        for _ in range(sim.substeps):
+        for i in range(sim.substeps):
             if not sim.use_mujoco_contacts:
                 self.collision.collide(self.state_0, self.contacts)
-            obs = self.observables if with_sensor else None
+            last = i == sim.substeps - 1
+            sample = with_sensor and (last or (i + 1) % sim.contact_sample_every == 0)
+            obs = self.observables if sample else None
             self.solver.step(self.state_0, self.state_1, self.control, self.contacts, sim.physics_dt,
                              observables=obs)
             self.state_0, self.state_1 = self.state_1, self.state_0
-            if with_sensor and (sim.contact_every_substep or _ == sim.substeps - 1):
+            if sample:
                 self._sample_contacts()
         if sim.substeps % 2:
             # An odd number of swaps would leave the result in the other buffer; graphs need the
