@@ -255,6 +255,12 @@ class DuelWorld:
             "strike_force": wp.to_torch(self.strike_force).view(*shape),
         }
 
+    def link_poses(self) -> np.ndarray:
+        """World-frame link poses (worlds, players, links, 7) as numpy (a host copy)."""
+        lay = self.layout
+        bq = self.state_0.body_q.numpy().reshape(self.worlds, lay.bodies_per_world, 7)
+        return bq[:, : self.players * lay.links].reshape(self.worlds, self.players, lay.links, 7)
+
     # ------------------------------------------------------------------ stepping
     def _physics_substeps(self, with_sensor: bool) -> None:
         sim = self.sim

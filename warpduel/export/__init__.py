@@ -1,0 +1,1 @@
+"""Exporters: USD bout animations."""

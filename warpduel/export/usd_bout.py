@@ -1,0 +1,183 @@
+"""Write a recorded bout as a USD animation (pxr only; no hand-written USD text).
+
+Layout of the written stage (Z up, metres, 30 time codes per second):
+
+    /World                      Xform; layer customLayerData["warpduel"] holds sport, result and
+                                events (a dictionary keyed "00000", "00001", … in time order)
+      /Arena                    the arena's geometry (ropes, posts, piste markings), static
+      /Red, /Blue               Scope per player
+        /<link>                 Xform per link, time-sampled translate + orient at every frame
+          /<shape>              the link's collision geometry as Gprims with display colours
+      custom float warpduel:strikeForce on each player scope, time-sampled (N)
+
+The file is written to a temporary sibling and renamed, so a crash never leaves half a file.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from pxr import Gf, Sdf, Usd, UsdGeom, UsdPhysics
+
+from warpduel.errors import WarpduelError
+
+PLAYER_SCOPES = ("Red", "Blue")
+BODY_COLOURS = ((0.80, 0.12, 0.10), (0.10, 0.25, 0.80))
+STRIKER_COLOURS = ((0.98, 0.85, 0.20), (0.95, 0.95, 0.95))  # red gloves gold, blue gloves white
+BLADE_COLOUR = (0.75, 0.75, 0.80)
+_GPRIMS = ("Sphere", "Capsule", "Cube", "Cylinder", "Mesh")
+_GEOM_ATTRS = ("radius", "height", "axis", "size", "points", "faceVertexCounts", "faceVertexIndices",
+               "displayColor")
+
+
+@dataclass
+class BoutRecording:
+    """What the exporter needs: per-frame link poses of every player and the bout's story."""
+
+    sport: str
+    character: Path  # character USD the link geometry is taken from
+    arena: Path
+    link_names: tuple[str, ...]
+    body_q: np.ndarray  # (frames, players, links, 7): position + quaternion (x, y, z, w), world frame
+    strike_force: np.ndarray | None = None  # (frames, players)
+    fps: float = 30.0
+    result: dict = field(default_factory=dict)
+    events: list[dict] = field(default_factory=list)
+
+
+def check_export_path(path: Path, suffixes=(".usd", ".usda", ".usdc")) -> Path:
+    """Fail before any simulation if the bout could not be written there."""
+    path = Path(path)
+    if path.suffix.lower() not in suffixes:
+        raise WarpduelError(f"{path}: unknown export extension {path.suffix!r}",
+                            hint=f"use one of {', '.join(suffixes)}")
+    parent = path.parent if str(path.parent) else Path(".")
+    if not parent.is_dir():
+        raise WarpduelError(f"{path}: directory {parent} does not exist")
+    if not os.access(parent, os.W_OK):
+        raise WarpduelError(f"{path}: directory {parent} is not writable")
+    return path
+
+
+def _copy_geometry(src: Usd.Prim, stage: Usd.Stage, dst_path: Sdf.Path, colour) -> None:
+    """Recreate a Gprim (type, shape attributes, local xform ops) without its physics schemas."""
+    dst = stage.DefinePrim(dst_path, src.GetTypeName())
+    for name in _GEOM_ATTRS:
+        attr = src.GetAttribute(name)
+        if attr and attr.HasAuthoredValue():
+            dst.CreateAttribute(name, attr.GetTypeName(), variability=attr.GetVariability()).Set(attr.Get())
+    src_xf, dst_xf = UsdGeom.Xformable(src), UsdGeom.Xformable(dst)
+    for op in src_xf.GetOrderedXformOps():
+        dst_xf.AddXformOp(op.GetOpType(), op.GetPrecision(), op.GetOpName().split(":", 2)[-1]
+                          if op.GetOpName().count(":") > 1 else "").Set(op.Get())
+    if colour is not None:
+        UsdGeom.Gprim(dst).CreateDisplayColorAttr([Gf.Vec3f(*colour)])
+
+
+def _link_shapes(character: Usd.Stage) -> dict[str, list[Usd.Prim]]:
+    out: dict[str, list[Usd.Prim]] = {}
+    for prim in character.Traverse():
+        if prim.HasAPI(UsdPhysics.RigidBodyAPI):
+            out[prim.GetName()] = [c for c in prim.GetChildren() if c.GetTypeName() in _GPRIMS]
+    return out
+
+
+def _shape_colour(shape: Usd.Prim, player: int):
+    role = shape.GetAttribute("warpduel:role")
+    if role and role.Get() == "striker":
+        return BLADE_COLOUR if shape.GetTypeName() == "Capsule" else STRIKER_COLOURS[player]
+    return BODY_COLOURS[player]
+
+
+def _build_stage(rec: BoutRecording) -> Usd.Stage:
+    frames, players, links, _ = rec.body_q.shape
+    if links != len(rec.link_names):
+        raise ValueError(f"{links} links recorded but {len(rec.link_names)} link names")
+    stage = Usd.Stage.CreateInMemory()
+    UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.z)
+    UsdGeom.SetStageMetersPerUnit(stage, 1.0)
+    stage.SetTimeCodesPerSecond(rec.fps)
+    stage.SetFramesPerSecond(rec.fps)
+    stage.SetStartTimeCode(0)
+    stage.SetEndTimeCode(max(frames - 1, 0))
+    world = UsdGeom.Xform.Define(stage, "/World").GetPrim()
+    stage.SetDefaultPrim(world)
+    stage.GetRootLayer().customLayerData = {"warpduel": {
+        "sport": rec.sport, "frames": frames, "fps": float(rec.fps),
+        "result": _usd_dict(rec.result),
+        # USD dictionaries hold no lists of dictionaries: key events by their zero-padded index
+        "events": {f"{i:05d}": _usd_dict(e) for i, e in enumerate(rec.events)},
+    }}
+
+    arena = Usd.Stage.Open(str(rec.arena))
+    arena_root = arena.GetDefaultPrim()
+    UsdGeom.Xform.Define(stage, "/World/Arena")
+    for prim in Usd.PrimRange(arena_root):
+        if prim.GetTypeName() in _GPRIMS:
+            rel = prim.GetPath().MakeRelativePath(arena_root.GetPath())
+            colour = None if prim.GetAttribute("primvars:displayColor").HasAuthoredValue() else (0.3, 0.3, 0.3)
+            _copy_geometry(prim, stage, Sdf.Path("/World/Arena").AppendPath(rel), colour)
+            src_colour = prim.GetAttribute("primvars:displayColor")
+            if src_colour and src_colour.HasAuthoredValue():
+                UsdGeom.Gprim(stage.GetPrimAtPath(Sdf.Path("/World/Arena").AppendPath(rel))) \
+                    .CreateDisplayColorAttr(src_colour.Get())
+
+    character = Usd.Stage.Open(str(rec.character))
+    shapes = _link_shapes(character)
+    times = [Usd.TimeCode(float(f)) for f in range(frames)]
+    for p in range(players):
+        scope_path = Sdf.Path(f"/World/{PLAYER_SCOPES[p]}")
+        scope = UsdGeom.Scope.Define(stage, scope_path).GetPrim()
+        for l, name in enumerate(rec.link_names):
+            xf = UsdGeom.Xform.Define(stage, scope_path.AppendChild(name))
+            t_op = xf.AddTranslateOp(UsdGeom.XformOp.PrecisionFloat)
+            o_op = xf.AddOrientOp(UsdGeom.XformOp.PrecisionFloat)
+            pose = rec.body_q[:, p, l].astype(np.float32)
+            for f, tc in enumerate(times):
+                t_op.Set(Gf.Vec3f(*pose[f, :3].tolist()), tc)
+                x, y, z, w = pose[f, 3:7].tolist()
+                o_op.Set(Gf.Quatf(w, x, y, z), tc)
+            for shape in shapes.get(name, []):
+                _copy_geometry(shape, stage, xf.GetPath().AppendChild(shape.GetName()), _shape_colour(shape, p))
+        if rec.strike_force is not None:
+            attr = scope.CreateAttribute("warpduel:strikeForce", Sdf.ValueTypeNames.Float, custom=True)
+            for f, tc in enumerate(times):
+                attr.Set(float(rec.strike_force[f, p]), tc)
+    return stage
+
+
+def _usd_dict(d: dict) -> dict:
+    """customLayerData holds only USD value types: turn numpy scalars and None into plain values."""
+    out = {}
+    for k, v in d.items():
+        if isinstance(v, dict):
+            out[k] = _usd_dict(v)
+        elif isinstance(v, (np.floating, float)):
+            out[k] = float(v)
+        elif isinstance(v, (np.integer, int)) and not isinstance(v, bool):
+            out[k] = int(v)
+        elif v is None:
+            out[k] = ""
+        else:
+            out[k] = v
+    return out
+
+
+def write_bout_usd(rec: BoutRecording, path: str | Path) -> Path:
+    """Export ``rec`` to ``path`` (.usda text or .usd/.usdc binary) atomically."""
+    path = check_export_path(Path(path))
+    stage = _build_stage(rec)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=path.parent or ".")
+    os.close(fd)
+    try:
+        if not stage.GetRootLayer().Export(tmp):
+            raise WarpduelError(f"{path}: USD export failed")
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    return path
