@@ -327,11 +327,13 @@ class DuelWorld:
         with wp.ScopedDevice(self.device):
             if self._use_graph():
                 if self._graph is None:
-                    self._control_step()  # eager warm-up compiles and allocates before capture
+                    # The eager warm-up compiles kernels, allocates, and is this call's step; the
+                    # capture only records launches, it does not advance the simulation.
+                    self._control_step()
                     with wp.ScopedCapture() as capture:
                         self._control_step()
                     self._graph = capture.graph
-                    return  # the captured run already advanced one step; keep step counts exact
+                    return
                 wp.capture_launch(self._graph)
             else:
                 self._control_step()
@@ -341,7 +343,7 @@ class DuelWorld:
         with wp.ScopedDevice(self.device):
             if self._use_graph():
                 if self._raw_graph is None:
-                    self._physics_substeps(with_sensor=False)
+                    self._physics_substeps(with_sensor=False)  # warm-up = this call's step
                     with wp.ScopedCapture() as capture:
                         self._physics_substeps(with_sensor=False)
                     self._raw_graph = capture.graph

@@ -152,10 +152,11 @@ class Communicator:
         """Moments of all ranks' samples together (exact: two passes, mean then M2 about it)."""
         if not self.active:
             return m
-        first = torch.cat([m.count.reshape(1), m.mean * m.count])
+        c = m.count.reshape(-1)  # scalar or per-entry counts
+        first = torch.cat([c, m.mean * m.count])
         self.all_reduce_sum_(first)
-        count = first[0]
-        mean = first[1:] / torch.clamp(count, min=1.0)
+        count = first[: c.numel()].reshape(m.count.shape)
+        mean = first[c.numel() :] / torch.clamp(count, min=1.0)
         m2 = m.m2 + m.count * (m.mean - mean) ** 2
         self.all_reduce_sum_(m2)
         return Moments(count, mean, m2)
