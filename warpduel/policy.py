@@ -30,6 +30,7 @@ import torch
 from torch import nn
 
 from warpduel.errors import WarpduelError
+from warpduel.learn.checkpoint import atomic_torch_save
 from warpduel.learn.normalizer import RunningNormalizer
 
 DECODER_FORMAT = "warpduel.motor_decoder/1"
@@ -274,8 +275,6 @@ class Policy(nn.Module):
                 "var": self.obs_norm.var[:b].detach().cpu().clone(),
             },
         }
-        from warpduel.learn.checkpoint import atomic_torch_save  # lazy: learn imports policy users
-
         return atomic_torch_save(payload, path)
 
     def load_decoder(

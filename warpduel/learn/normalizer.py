@@ -60,7 +60,7 @@ class RunningNormalizer(nn.Module):
     Before any update the normaliser is the identity (mean 0, var 1).
     """
 
-    def __init__(self, dim: int, clip: float = 10.0, eps: float = 1e-4, enabled: bool = True):
+    def __init__(self, dim: int, clip: float = 10.0, eps: float = 1e-8, enabled: bool = True):
         super().__init__()
         self.dim = dim
         self.clip = clip

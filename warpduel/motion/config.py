@@ -11,11 +11,19 @@ class MotionConfig:
     fps: float = 30.0
     # Imitation task state: the reference body state this far in the future (SPEC: 0.05, 0.15 s).
     future_offsets: tuple[float, ...] = (0.05, 0.15)
-    # Height of the lowest foot-box point over a clip above the ground (m). 0 = touching.
+    # The root height is set so that the lowest foot-box point of the character is at
+    # ``ground_clearance`` (m) in all but ``ground_percentile`` % of a clip's frames. 0 % = the
+    # strict lowest point over the clip; 1 % ignores a few frames where differences of
+    # proportions (a deep crouch, a steeply pointed foot) would otherwise lift the whole clip
+    # (CMU 14_02: stance feet 9 cm up with 0 %, 3 cm with 1 %, at most 6 cm deep in 0.3 % of frames).
     ground_clearance: float = 0.0
+    ground_percentile: float = 1.0
     # |cos(y angle)| below which an XYZ Euler decomposition is at gimbal lock: only x ± z is
     # defined there, so the split is taken closest to the previous frame instead.
     gimbal_epsilon: float = 1e-4
+    # Switch between the two Euler solutions of a joint only when that lowers its limit violation
+    # by more than this (rad); below it continuity wins (see euler.py).
+    branch_switch_gain: float = 0.35
     # Clip retargeted angles to the character's joint limits (the PD targets are clipped anyway;
     # a reference outside the limits is one the character can never reach).
     clip_to_limits: bool = True

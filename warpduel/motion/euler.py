@@ -3,8 +3,8 @@
 Every rotation has two XYZ solutions, (a, b, c) and (a + pi, pi - b, c + pi), each defined up
 to 2 pi per angle, and at gimbal lock (b = +-pi/2) only c + sign(b) a is defined. A motion
 needs one smooth curve per angle, so frame by frame we take the solution nearest to the previous
-frame's angles (unwrapping by 2 pi), preferring solutions inside the joint limits; at gimbal
-lock the undetermined split of x and z is the one that changes them least.
+frame's angles (unwrapping by 2 pi), switching to the other solution only when that brings the
+joint clearly back inside its limits; at gimbal lock the undetermined split of x and z is the one that changes them least.
 """
 
 from __future__ import annotations
@@ -38,12 +38,15 @@ def euler_xyz_continuous(
     upper: np.ndarray | None = None,
     start: np.ndarray | None = None,
     gimbal_epsilon: float = 1e-4,
+    switch_gain: float = 0.35,
 ) -> np.ndarray:
     """Angles (F, J, 3) of rotations ``quats`` (F, J, 4), continuous along F.
 
     ``lower``/``upper`` (J, 3) are the joint limits used to choose between the two solutions
     (the one with the smaller limit violation wins, then the one nearer the previous frame);
     ``start`` (J, 3) is the reference for the first frame (default: the rest pose, zeros).
+    After the first frame the solution switches only when that lowers the limit violation
+    (sum over axes, rad) by more than ``switch_gain``.
     """
     m = quat_to_matrix(quats)
     frames, joints = quats.shape[:2]
@@ -59,9 +62,20 @@ def euler_xyz_continuous(
     prev = np.zeros((joints, 3)) if start is None else np.asarray(start, dtype=np.float64)
     for f in range(frames):
         cands = np.stack([_unwrap_to(first[f], prev), _unwrap_to(second[f], prev)])  # (2, J, 3)
-        # Limits decide first (a solution the joint cannot reach is a worse match), then distance.
-        cost = 1e3 * _violation(cands, lower, upper) + ((cands - prev) ** 2).sum(axis=-1)
-        pick = np.take_along_axis(cands, np.argmin(cost, axis=0)[None, :, None], axis=0)[0]
+        dist = ((cands - prev) ** 2).sum(axis=-1)
+        viol = _violation(cands, lower, upper)
+        if f == 0:
+            # No history: the solution the joint can reach, then the one nearer the rest pose.
+            choice = np.argmin(1e3 * viol + dist, axis=0)
+        else:
+            # Continuity first: jumping to the other solution is the same rotation but a large
+            # step of every angle (a PD target jump). Switch only when that removes a clearly
+            # larger limit violation, so two similar violations cannot make the choice flicker.
+            near = np.argmin(dist, axis=0)
+            idx = np.arange(joints)
+            switch = viol[1 - near, idx] + switch_gain < viol[near, idx]
+            choice = np.where(switch, 1 - near, near)
+        pick = np.take_along_axis(cands, choice[None, :, None], axis=0)[0]
         if locked[f].any():
             s = sign_b[f]
             b = np.where(s > 0, np.pi / 2, -np.pi / 2)

@@ -19,8 +19,9 @@ Pipeline (each step one function below):
    gimbal-safe).
 4. **Limits**: angles clipped to the character's joint limits, reported per joint.
 5. **Root**: source root position scaled by the leg-length ratio (character / source); then the
-   clip is lifted so the lowest point of the character's foot boxes over the whole clip is at
-   ``ground_clearance`` (FK of the character, not of the source).
+   clip is lifted so the lowest point of the character's foot boxes over the clip is at
+   ``ground_clearance`` (FK of the character, not of the source; a low percentile of the
+   per-frame lowest point, see ``MotionConfig.ground_percentile``).
 6. **Velocities** by central differences (one-sided at the ends), in Newton's joint_qd convention:
    root COM linear velocity and angular velocity (world), angle rates.
 """
@@ -43,6 +44,9 @@ from .rig import D6, FIXED, CharacterRig, forward_kinematics, load_rig
 
 # The character's left/right hip links define its left (+Y) and so, with Z up, its forward.
 HIP_PAIR = ("lhip", "rhip")
+# Joints that bend about one axis (their y): their flexion plane fixes the limb's twist.
+HINGE_JOINTS = ("lknee", "rknee", "lelbow", "relbow")
+MIN_FLEXION = 0.05  # rad of mean flexion below which a hinge's axis is not trusted
 UP = np.array([0.0, 0.0, 1.0])
 
 
@@ -162,8 +166,13 @@ def resample(mocap: Mocap, joints: list[int], fps: float) -> tuple[np.ndarray, n
     return rot, pos
 
 
-def rest_alignment(mocap: Mocap, rig: CharacterRig, jmap: dict[str, str]) -> dict[int, np.ndarray]:
-    """Per mapped link, ``A = S^-1 R_char_rest``: G_char = G_src · A (see the module doc)."""
+def rest_alignment(
+    mocap: Mocap, rig: CharacterRig, jmap: dict[str, str], src_globals: dict[int, np.ndarray]
+) -> dict[int, np.ndarray]:
+    """Per mapped link, ``A = S^-1 R_char_rest``: G_char = G_src · A (see the module doc).
+
+    ``src_globals``: link -> (K, 4) source global rotations, to find the hinges' flexion axes.
+    """
     src_rest = rest_positions(mocap.parents, mocap.offsets)
     char_pos, char_rot = rig.rest_pose()
     src = {rig.link_index(k): mocap.joint_index(v) for k, v in jmap.items()}
@@ -172,7 +181,7 @@ def rest_alignment(mocap: Mocap, rig: CharacterRig, jmap: dict[str, str]) -> dic
     char_fwd = np.cross(char_pos[l] - char_pos[r], UP)
     turn = heading_turn(src_fwd, char_fwd)
     src_children = [np.flatnonzero(mocap.parents == j) for j in range(len(mocap.joint_names))]
-    out = {}
+    rest: dict[int, np.ndarray] = {}  # S: the source's rotation in the character's rest pose
     for link, sj in src.items():
         kids = [k for k in rig.children(link) if k in src]
         swing = np.array([0.0, 0.0, 0.0, 1.0])
@@ -189,9 +198,43 @@ def rest_alignment(mocap: Mocap, rig: CharacterRig, jmap: dict[str, str]) -> dic
             box = quat_rotate(char_rot[link], rig.foot_corners[link].mean(axis=0))
             if np.linalg.norm(toe[:2]) > 1e-6 and np.linalg.norm(box[:2]) > 1e-6:
                 swing = heading_turn(quat_rotate(turn, toe), box)
-        s = quat_mul(swing, turn)
-        out[link] = quat_mul(quat_conj(s), char_rot[link])
-    return out
+        rest[link] = quat_mul(swing, turn)
+    for hinge in HINGE_JOINTS:
+        h = rig.link_index(hinge) if hinge in rig.link_names else -1
+        if h in rest and rig.parents[h] in rest:
+            twist = hinge_twist(rig, h, rest, src_globals, char_pos, char_rot)
+            for link in (h, rig.parents[h]):
+                rest[link] = quat_mul(twist, rest[link])
+    return {link: quat_mul(quat_conj(s), char_rot[link]) for link, s in rest.items()}
+
+
+def hinge_twist(rig: CharacterRig, h: int, rest: dict, src_globals: dict, char_pos, char_rot) -> np.ndarray:
+    """Turn about the limb so the source's flexion axis becomes the character's hinge axis.
+
+    Bone directions leave the twist of a limb free; for a knee or elbow the twist is fixed by
+    the plane it bends in. The source flexion axis is the mean rotation vector of the hinge's
+    local rotation over the clip (flexion has one sign); the character's is the joint's y axis,
+    signed like the middle of its y limits (knee +, elbow -).
+    """
+    p = rig.parents[h]
+    local = quat_mul(quat_conj(src_globals[p]), src_globals[h])
+    mean = quat_to_rotvec(local).mean(axis=0)
+    if np.linalg.norm(mean) < MIN_FLEXION:
+        return np.array([0.0, 0.0, 0.0, 1.0])  # the limb hardly bends: keep the swing's twist
+    axis_src = quat_rotate(rest[h], mean / np.linalg.norm(mean))  # in the character's rest frame
+    j = int(np.flatnonzero(rig.joint_links == h)[0])
+    sign = 1.0 if rig.lower[j, 1] + rig.upper[j, 1] >= 0.0 else -1.0
+    y_world = quat_rotate(quat_mul(char_rot[p], rig.parent_rot[h]), rig.axes[h][1])
+    kids = rig.children(h)
+    bone = (char_pos[kids].mean(axis=0) if kids else char_pos[h]) - char_pos[p]
+    bone = bone / np.linalg.norm(bone)
+
+    def flat(v):
+        v = v - np.dot(v, bone) * bone
+        return v / max(np.linalg.norm(v), 1e-12)
+
+    a, b = flat(axis_src), flat(sign * y_world)
+    return quat_from_axis_angle(bone, np.arctan2(np.dot(np.cross(a, b), bone), np.dot(a, b)))
 
 
 def character_globals(rig: CharacterRig, src_globals: dict[int, np.ndarray], frames: int) -> np.ndarray:
@@ -285,11 +328,12 @@ def retarget(
     links = [rig.link_index(k) for k in jmap]
     src_rot, src_root = resample(mocap, [mocap.joint_index(jmap[rig.link_names[j]]) for j in links], config.fps)
     frames = len(src_root)
-    align = rest_alignment(mocap, rig, jmap)
+    align = rest_alignment(mocap, rig, jmap, {j: src_rot[:, i] for i, j in enumerate(links)})
     g = character_globals(rig, {j: quat_mul(src_rot[:, i], align[j]) for i, j in enumerate(links)}, frames)
 
     lower, upper = rig.lower, rig.upper
-    angles = euler_xyz_continuous(joint_rotations(rig, g), lower, upper, gimbal_epsilon=config.gimbal_epsilon)
+    angles = euler_xyz_continuous(joint_rotations(rig, g), lower, upper, gimbal_epsilon=config.gimbal_epsilon,
+                                  switch_gain=config.branch_switch_gain)
     clipped = np.clip(angles, lower, upper) if config.clip_to_limits else angles
     excess = np.abs(clipped - angles)
     at_limit = excess > config.limit_tolerance
@@ -307,7 +351,8 @@ def retarget(
 
     q = np.concatenate([j_pos, j_rot, clipped.reshape(frames, -1)], axis=1)
     pos, rot, _, _ = forward_kinematics(rig, q)
-    shift = config.ground_clearance - float(foot_heights(rig, pos, rot).min())
+    lowest = foot_heights(rig, pos, rot).min(axis=1)
+    shift = config.ground_clearance - float(np.percentile(lowest, config.ground_percentile))
     # The root joint frame may be rotated; lift along world Z expressed in it.
     q[:, 0:3] += quat_rotate(inv_p, UP * shift)
 

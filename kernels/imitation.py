@@ -1,0 +1,100 @@
+"""Multiplicative imitation reward (SPEC), one thread per world, player 0.
+
+Terms (weighted means over the 3-DoF joints, end effectors in the facing frame):
+    e_pose = Σ_j w_j θ_j² / Σ_j w_j   θ_j = angle of q_sim,j⁻¹ q_ref,j, q = Rx·Ry·Rz of the joint angles
+    e_vel  = Σ_j w_j |q̇_sim,j − q̇_ref,j|² / Σ_j w_j
+    e_ee   = mean_e |p_sim,e − p_ref,e|²
+    e_root = w_p Δp² + w_θ Δθ² + w_v Δv² + w_ω Δω²   (root joint coordinates and velocities)
+    e_com  = w_p Δp² + w_v Δv²                         (centre of mass, facing frame)
+"""
+
+import warp as wp
+
+from warpduel.kernels.body_state import PER_LINK
+
+TERMS = 5  # e_pose, e_vel, e_ee, e_root, e_com
+
+
+@wp.func
+def joint_quat(a: float, b: float, c: float) -> wp.quat:
+    qx = wp.quat_from_axis_angle(wp.vec3(1.0, 0.0, 0.0), a)
+    qy = wp.quat_from_axis_angle(wp.vec3(0.0, 1.0, 0.0), b)
+    qz = wp.quat_from_axis_angle(wp.vec3(0.0, 0.0, 1.0), c)
+    return qx * qy * qz
+
+
+@wp.func
+def quat_angle_sq(q0: wp.quat, q1: wp.quat) -> float:
+    # atan2 of the relative rotation stays exact near zero, where acos(dot) loses float32 precision
+    r = wp.quat_inverse(q0) * q1
+    angle = 2.0 * wp.atan2(wp.length(wp.vec3(r[0], r[1], r[2])), wp.abs(r[3]))
+    return angle * angle
+
+
+@wp.func
+def vec_at(a: wp.array2d[wp.float32], row: int, o: int) -> wp.vec3:
+    return wp.vec3(a[row, o], a[row, o + 1], a[row, o + 2])
+
+
+@wp.kernel
+def imitation_reward(
+    sim_q: wp.array2d[wp.float32],  # (worlds, coords_per_player) player 0's joint_q
+    sim_qd: wp.array2d[wp.float32],  # (worlds, dofs_per_player)
+    ref_q: wp.array2d[wp.float32],
+    ref_qd: wp.array2d[wp.float32],
+    sim_bs: wp.array2d[wp.float32],  # (worlds, body_state_dim)
+    ref_bs: wp.array2d[wp.float32],
+    joint_weight: wp.array[wp.float32],  # (joints,)
+    ee_links: wp.array[wp.int32],
+    links: int,
+    k: wp.array[wp.float32],  # k_pose, k_vel, k_ee, k_root, k_com
+    root_w: wp.vec4,
+    com_w: wp.vec2,
+    reward: wp.array[wp.float32],
+    terms: wp.array2d[wp.float32],  # (worlds, TERMS)
+):
+    w = wp.tid()
+    joints = joint_weight.shape[0]
+    e_pose = float(0.0)
+    e_vel = float(0.0)
+    w_sum = float(0.0)
+    for j in range(joints):
+        o = 7 + 3 * j
+        qs = joint_quat(sim_q[w, o], sim_q[w, o + 1], sim_q[w, o + 2])
+        qr = joint_quat(ref_q[w, o], ref_q[w, o + 1], ref_q[w, o + 2])
+        wj = joint_weight[j]
+        e_pose += wj * quat_angle_sq(qs, qr)
+        od = 6 + 3 * j
+        dv = vec_at(sim_qd, w, od) - vec_at(ref_qd, w, od)
+        e_vel += wj * wp.dot(dv, dv)
+        w_sum += wj
+    e_pose = e_pose / w_sum
+    e_vel = e_vel / w_sum
+
+    e_ee = float(0.0)
+    n_ee = ee_links.shape[0]
+    for i in range(n_ee):
+        o = ee_links[i] * PER_LINK
+        d = vec_at(sim_bs, w, o) - vec_at(ref_bs, w, o)
+        e_ee += wp.dot(d, d)
+    e_ee = e_ee / float(n_ee)
+
+    dp = vec_at(sim_q, w, 0) - vec_at(ref_q, w, 0)
+    rs = wp.quat(sim_q[w, 3], sim_q[w, 4], sim_q[w, 5], sim_q[w, 6])
+    rr = wp.quat(ref_q[w, 3], ref_q[w, 4], ref_q[w, 5], ref_q[w, 6])
+    dv = vec_at(sim_qd, w, 0) - vec_at(ref_qd, w, 0)
+    dw = vec_at(sim_qd, w, 3) - vec_at(ref_qd, w, 3)
+    e_root = root_w[0] * wp.dot(dp, dp) + root_w[1] * quat_angle_sq(rs, rr) \
+        + root_w[2] * wp.dot(dv, dv) + root_w[3] * wp.dot(dw, dw)
+
+    oc = links * PER_LINK
+    dc = vec_at(sim_bs, w, oc) - vec_at(ref_bs, w, oc)
+    dcv = vec_at(sim_bs, w, oc + 3) - vec_at(ref_bs, w, oc + 3)
+    e_com = com_w[0] * wp.dot(dc, dc) + com_w[1] * wp.dot(dcv, dcv)
+
+    terms[w, 0] = e_pose
+    terms[w, 1] = e_vel
+    terms[w, 2] = e_ee
+    terms[w, 3] = e_root
+    terms[w, 4] = e_com
+    reward[w] = wp.exp(-(k[0] * e_pose + k[1] * e_vel + k[2] * e_ee + k[3] * e_root + k[4] * e_com))

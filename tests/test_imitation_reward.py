@@ -1,0 +1,66 @@
+"""Imitation reward kernel vs a float64 numpy reference; a character exactly on its reference gets 1."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import warp as wp
+
+from warpduel.envs.imitation_config import ImitationRewardConfig
+from warpduel.envs.imitation_reward import ImitationReward, reference_numpy
+from warpduel.kernels.body_state import body_state_dim
+
+JOINTS = ("lhip", "lknee", "lankle", "lowerback", "upperback", "chest", "lclavicle", "lshoulder", "lelbow",
+          "lowerneck", "upperneck", "rclavicle", "rshoulder", "relbow", "rhip", "rknee", "rankle")
+LINKS = ("root", "lhip", "lknee", "lankle", "lowerback", "upperback", "chest", "lclavicle", "lshoulder",
+         "lelbow", "lwrist", "lowerneck", "upperneck", "rclavicle", "rshoulder", "relbow", "rwrist", "rhip",
+         "rknee", "rankle")
+
+
+def _states(rng, n, scale):
+    q = rng.normal(0, scale, (n, 58)).astype(np.float32)
+    root = rng.normal(0, 1, (n, 4))
+    q[:, 3:7] = root / np.linalg.norm(root, axis=1, keepdims=True)
+    qd = rng.normal(0, scale, (n, 57)).astype(np.float32)
+    bs = rng.normal(0, scale, (n, body_state_dim(20))).astype(np.float32)
+    return q, qd, bs
+
+
+@pytest.mark.parametrize("weights", [(), (("lshoulder", 3.0), ("rknee", 0.5))])
+def test_kernel_matches_numpy(weights):
+    cfg = ImitationRewardConfig(joint_weights=weights)
+    rng = np.random.default_rng(0)
+    n = 16
+    sim = _states(rng, n, 0.3)
+    ref = [s.copy() for s in sim]
+    # perturb the reference a little so rewards spread over (0, 1)
+    ref[0][:, 7:] += rng.normal(0, 0.05, ref[0][:, 7:].shape).astype(np.float32)
+    ref[0][:, :3] += rng.normal(0, 0.05, (n, 3)).astype(np.float32)
+    ref[1] += rng.normal(0, 0.3, ref[1].shape).astype(np.float32)
+    ref[2] += rng.normal(0, 0.05, ref[2].shape).astype(np.float32)
+    rew = ImitationReward(cfg, JOINTS, LINKS, n, "cpu")
+    arrays = [wp.array(a, dtype=wp.float32, device="cpu") for a in (sim[0], sim[1], ref[0], ref[1], sim[2], ref[2])]
+    out = rew.compute(*arrays).numpy()
+    expect, terms = reference_numpy(cfg, JOINTS, LINKS, sim[0], sim[1], ref[0], ref[1], sim[2], ref[2])
+    np.testing.assert_allclose(rew.terms.numpy(), terms, rtol=2e-3, atol=1e-5)
+    np.testing.assert_allclose(out, expect, rtol=2e-3, atol=1e-6)
+    assert 0.0 < out.min() < out.max() < 1.0
+
+
+def test_on_reference_reward_is_one():
+    rng = np.random.default_rng(1)
+    q, qd, bs = _states(rng, 4, 0.5)
+    rew = ImitationReward(ImitationRewardConfig(), JOINTS, LINKS, 4, "cpu")
+    arrays = [wp.array(a, dtype=wp.float32, device="cpu") for a in (q, qd, q, qd, bs, bs)]
+    np.testing.assert_allclose(rew.compute(*arrays).numpy(), 1.0, atol=1e-6)
+
+
+def test_each_term_scale():
+    """A pure root offset of 0.1 m gives exp(-2.5 * 1 * 0.01)."""
+    rng = np.random.default_rng(2)
+    q, qd, bs = _states(rng, 1, 0.2)
+    ref_q = q.copy()
+    ref_q[:, 0] += 0.1
+    rew = ImitationReward(ImitationRewardConfig(), JOINTS, LINKS, 1, "cpu")
+    arrays = [wp.array(a, dtype=wp.float32, device="cpu") for a in (q, qd, ref_q, qd, bs, bs)]
+    assert rew.compute(*arrays).numpy()[0] == pytest.approx(np.exp(-2.5 * 0.01), rel=1e-4)

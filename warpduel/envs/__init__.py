@@ -1,0 +1,1 @@
+"""Environments: imitation (pretraining), boxing and fencing (transfer)."""

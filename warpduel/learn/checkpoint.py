@@ -1,0 +1,145 @@
+"""Checkpoints: atomic files that let a run continue bit for bit.
+
+A checkpoint is one ``torch.save`` dict::
+
+    format      "warpduel.checkpoint/1"
+    iteration   int
+    config      plain dict (dataclasses.asdict of the run's configs): what the run was
+    state       {name: obj.state_dict()} for every stateful part handed in — for a Trainer:
+                policy (task encoder, decoder, critic, normaliser buffers), ppo (optimiser,
+                minibatch generator), collector (obs, ω̂, episode sums, action-noise generator),
+                env (its Warp state and RNG counters) — this dict is the hook for warp/env state
+    rng         python `random`, numpy, torch CPU and every CUDA generator
+
+Files hold only tensors and plain Python values, so they load with ``weights_only=True`` (no
+arbitrary unpickling). Writing goes to a temporary file in the same directory, fsync, then
+``os.replace``: a crash mid-write leaves the previous checkpoint intact.
+"""
+
+from __future__ import annotations
+
+import os
+import random
+import tempfile
+from pathlib import Path
+from typing import Any, Protocol
+
+import numpy as np
+import torch
+
+from warpduel.errors import WarpduelError
+
+FORMAT = "warpduel.checkpoint/1"
+
+
+class Stateful(Protocol):
+    def state_dict(self) -> dict[str, Any]: ...
+
+    def load_state_dict(self, state: dict[str, Any]) -> Any: ...
+
+
+def atomic_torch_save(obj: Any, path: str | os.PathLike) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            torch.save(obj, f)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def capture_rng() -> dict[str, Any]:
+    np_state = np.random.get_state(legacy=False)
+    state = {
+        "python": random.getstate(),
+        "numpy": {
+            "bit_generator": np_state["bit_generator"],
+            "key": torch.from_numpy(np.asarray(np_state["state"]["key"]).astype(np.int64)),
+            "pos": int(np_state["state"]["pos"]),
+            "has_gauss": int(np_state["has_gauss"]),
+            "gauss": float(np_state["gauss"]),
+        },
+        "torch": torch.get_rng_state(),
+    }
+    if torch.cuda.is_available():
+        state["cuda"] = torch.cuda.get_rng_state_all()
+    return state
+
+
+def restore_rng(state: dict[str, Any]) -> None:
+    random.setstate(_as_tuple(state["python"]))
+    n = state["numpy"]
+    np.random.set_state(
+        {
+            "bit_generator": n["bit_generator"],
+            "state": {"key": n["key"].numpy().astype(np.uint32), "pos": n["pos"]},
+            "has_gauss": n["has_gauss"],
+            "gauss": n["gauss"],
+        }
+    )
+    torch.set_rng_state(state["torch"])
+    if "cuda" in state and torch.cuda.is_available():
+        torch.cuda.set_rng_state_all(state["cuda"])
+
+
+def _as_tuple(x: Any) -> Any:
+    # random.setstate wants tuples; a round trip may hand back lists.
+    return tuple(_as_tuple(v) for v in x) if isinstance(x, (list, tuple)) else x
+
+
+def save_checkpoint(
+    path: str | os.PathLike,
+    parts: dict[str, Stateful],
+    *,
+    iteration: int,
+    config: dict[str, Any] | None = None,
+) -> Path:
+    """Atomically write the state of every part plus the global RNG states."""
+    payload = {
+        "format": FORMAT,
+        "iteration": int(iteration),
+        "config": config or {},
+        "state": {name: part.state_dict() for name, part in parts.items()},
+        "rng": capture_rng(),
+    }
+    return atomic_torch_save(payload, path)
+
+
+def read_checkpoint(path: str | os.PathLike, map_location: str | torch.device = "cpu") -> dict[str, Any]:
+    try:
+        payload = torch.load(path, map_location=map_location, weights_only=True)
+    except FileNotFoundError:
+        raise WarpduelError(f"{path}: checkpoint not found") from None
+    except Exception as e:
+        raise WarpduelError(f"{path}: not a readable checkpoint ({type(e).__name__}: {e})") from None
+    if not isinstance(payload, dict) or payload.get("format") != FORMAT:
+        raise WarpduelError(f"{path}: not a warpduel checkpoint")
+    return payload
+
+
+def load_checkpoint(
+    path: str | os.PathLike,
+    parts: dict[str, Stateful],
+    *,
+    map_location: str | torch.device = "cpu",
+    restore_rng_state: bool = True,
+    strict: bool = True,
+) -> dict[str, Any]:
+    """Load each part's state (and the RNG states); returns the payload (iteration, config, ...).
+    ``strict``: every part must be present in the file."""
+    payload = read_checkpoint(path, map_location)
+    for name, part in parts.items():
+        if name not in payload["state"]:
+            if strict:
+                raise WarpduelError(f"{path}: checkpoint has no {name!r} state", hint=f"has {sorted(payload['state'])}")
+            continue
+        part.load_state_dict(payload["state"][name])
+    if restore_rng_state:
+        restore_rng(payload["rng"])
+    return payload

@@ -1,0 +1,222 @@
+"""PPO update (clipped surrogate, optional clipped value loss, entropy bonus, minibatch epochs,
+gradient clipping, optional KL-adaptive lr) and the iteration loop that ties collector, update and
+normaliser together. Runs unchanged as DD-PPO: pass a :class:`Communicator` of the process group.
+
+One iteration::
+
+    collect T steps with the current policy and normaliser statistics S_k
+    GAE → advantages, normalised with all-ranks statistics
+    `epochs` × shuffled minibatches: loss → backward → all-reduce grads (+KL) → clip → Adam step
+    normaliser S_{k+1} = S_k ⊕ all-reduced moments of the observations just collected
+
+The normaliser changes only after the update, so the buffer's log-probs and values were computed
+with the same statistics the update uses (the ratio is exactly 1 before the first step).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import torch
+
+from warpduel.learn.checkpoint import load_checkpoint, save_checkpoint
+from warpduel.learn.config import PPOConfig
+from warpduel.learn.distributed import Communicator, rank_seed
+from warpduel.learn.normalizer import Moments
+from warpduel.learn.rollout import Collector, RolloutBuffer, VecEnv, compute_gae, summarize
+
+
+class PPO:
+    """The learner. ``emulate_ranks = W`` makes one process reproduce W DD-PPO ranks exactly when
+    given their buffers concatenated along the env axis (each minibatch is the union of the W ranks'
+    minibatches); it exists to verify DD-PPO and to run a multi-GPU config on one device."""
+
+    def __init__(
+        self,
+        policy: torch.nn.Module,
+        cfg: PPOConfig = PPOConfig(),
+        comm: Communicator | None = None,
+        seed: int = 0,
+        emulate_ranks: int = 1,
+    ):
+        cfg.validate()
+        self.policy = policy
+        self.cfg = cfg
+        self.comm = comm or Communicator()
+        self.emulate_ranks = emulate_ranks
+        # Every parameter, frozen or not: Adam skips those whose grad is None (a frozen decoder,
+        # a constant std), and unfreezing later needs no new optimiser.
+        self.optimizer = torch.optim.Adam(policy.parameters(), lr=cfg.lr, eps=cfg.adam_eps)
+        # Minibatch order: the *same* seed on every rank (not seed+rank). Ranks hold different
+        # data, so identical index patterns cost nothing, and it lets `emulate_ranks` reproduce
+        # every rank's minibatches from one generator.
+        self.generator = torch.Generator()
+        self.generator.manual_seed(seed)
+
+    @property
+    def lr(self) -> float:
+        return self.optimizer.param_groups[0]["lr"]
+
+    def _set_lr(self, lr: float) -> None:
+        for g in self.optimizer.param_groups:
+            g["lr"] = lr
+
+    def _minibatches(self, n_local: int, device) -> list[torch.Tensor]:
+        """Index sets of one epoch. Per (real or emulated) rank: a permutation of its own n samples
+        cut into minibatch_size / W pieces; the remainder of the permutation is dropped."""
+        W = self.emulate_ranks
+        per_shard = n_local // W
+        mb = max(1, self.cfg.minibatch_size // (self.comm.world_size * W))
+        mb = min(mb, per_shard)
+        perm = torch.randperm(per_shard, generator=self.generator)
+        out = []
+        for k in range(per_shard // mb):
+            idx = perm[k * mb : (k + 1) * mb]
+            if W > 1:
+                idx = torch.cat([idx + s * per_shard for s in range(W)])
+            out.append(idx.to(device))
+        return out
+
+    def _trainable(self) -> list[torch.Tensor]:
+        return [p for p in self.policy.parameters() if p.requires_grad]
+
+    def update(self, buf: RolloutBuffer, obs_moments: Moments | None = None) -> dict[str, float]:
+        """PPO epochs on ``buf``, then merge ``obs_moments`` (this rank's) into the normaliser."""
+        cfg, comm, policy = self.cfg, self.comm, self.policy
+        adv, ret = compute_gae(
+            buf.rewards, buf.values, buf.terminated, buf.truncated, buf.final_values, buf.last_values, cfg.gamma, cfg.lam
+        )
+        if cfg.normalize_advantages:
+            mean, var = comm.batch_mean_var(adv)
+            adv = (adv - mean) / torch.sqrt(var + 1e-8)
+        data = {
+            "obs": buf.flat(buf.obs),
+            "omega_prev": buf.flat(buf.omega_prev),
+            "actions": buf.flat(buf.actions),
+            "log_probs": buf.flat(buf.log_probs),
+            "values": buf.flat(buf.values),
+            "adv": buf.flat(adv),
+            "ret": buf.flat(ret),
+        }
+        n_local = data["adv"].shape[0]
+        device = data["adv"].device
+        params = self._trainable()
+        sums = torch.zeros(6, device=device, dtype=torch.float64)  # device accumulators: no sync per step
+        n_steps = 0
+        policy.train()
+        for _ in range(cfg.epochs):
+            for idx in self._minibatches(n_local, device):
+                mb = {k: v[idx] for k, v in data.items()}
+                out = policy.evaluate(mb["obs"], mb["omega_prev"], mb["actions"])
+                log_ratio = out.log_prob - mb["log_probs"]
+                ratio = torch.exp(log_ratio)
+                surr = torch.minimum(ratio * mb["adv"], torch.clamp(ratio, 1 - cfg.clip, 1 + cfg.clip) * mb["adv"])
+                policy_loss = -surr.mean()
+                if cfg.value_clip is not None:
+                    v_clip = mb["values"] + torch.clamp(out.value - mb["values"], -cfg.value_clip, cfg.value_clip)
+                    value_loss = torch.maximum((out.value - mb["ret"]) ** 2, (v_clip - mb["ret"]) ** 2).mean()
+                else:
+                    value_loss = ((out.value - mb["ret"]) ** 2).mean()
+                entropy = out.entropy.mean()
+                loss = policy_loss + cfg.value_coef * value_loss - cfg.entropy_coef * entropy
+
+                self.optimizer.zero_grad(set_to_none=True)
+                loss.backward()
+                with torch.no_grad():
+                    # k3 estimator of KL(old‖new), unbiased and ≥ 0 (Schulman's note).
+                    kl = ((ratio - 1) - log_ratio).mean()
+                    clip_frac = ((ratio - 1).abs() > cfg.clip).float().mean()
+                kl = comm.all_reduce_gradients(params, extra=kl.reshape(1))[0]
+                grad_norm = (
+                    torch.nn.utils.clip_grad_norm_(params, cfg.max_grad_norm)
+                    if cfg.max_grad_norm is not None
+                    else torch.zeros((), device=device)
+                )
+                if cfg.adaptive_lr:
+                    self._adapt_lr(float(kl))  # host sync, but only when the option is on
+                self.optimizer.step()
+                with torch.no_grad():
+                    sums += torch.stack([policy_loss, value_loss, entropy, kl, clip_frac, grad_norm]).detach().double()
+                n_steps += 1
+        policy.eval()
+        if obs_moments is not None and getattr(policy, "obs_norm", None) is not None:
+            policy.obs_norm.update(comm.all_reduce_moments(obs_moments))
+        m = (sums / max(n_steps, 1)).tolist()
+        ret_flat = data["ret"]
+        with torch.no_grad():
+            var_ret = comm.batch_mean_var(ret_flat)[1]
+            var_res = comm.batch_mean_var(ret_flat - data["values"])[1]
+            explained = float(1.0 - var_res / var_ret) if float(var_ret) > 0 else float("nan")
+        local = dict(zip(("policy_loss", "value_loss", "entropy", "approx_kl", "clip_frac", "grad_norm"), m))
+        metrics = comm.reduce_metrics(local)
+        metrics.update(lr=self.lr, explained_variance=explained, minibatch_steps=float(n_steps))
+        return metrics
+
+    def _adapt_lr(self, kl: float) -> None:
+        cfg = self.cfg
+        lr = self.lr
+        if kl > 2.0 * cfg.target_kl:
+            lr = max(cfg.lr_min, lr / cfg.lr_factor)
+        elif kl < 0.5 * cfg.target_kl:
+            lr = min(cfg.lr_max, lr * cfg.lr_factor)
+        self._set_lr(lr)
+
+    def state_dict(self) -> dict[str, Any]:
+        return {"optimizer": self.optimizer.state_dict(), "generator": self.generator.get_state()}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.optimizer.load_state_dict(state["optimizer"])
+        self.generator.set_state(state["generator"].cpu())
+
+
+class Trainer:
+    """Collector + buffer + PPO for one rank. ``seed`` is the run seed: the collector uses
+    ``seed + rank`` (different exploration per rank), the minibatch order uses ``seed``."""
+
+    def __init__(
+        self,
+        env: VecEnv,
+        policy: torch.nn.Module,
+        cfg: PPOConfig = PPOConfig(),
+        *,
+        seed: int = 0,
+        comm: Communicator | None = None,
+    ):
+        self.comm = comm or Communicator()
+        self.comm.broadcast_module_(policy)  # ranks built their models from different seeds
+        self.env, self.policy, self.cfg = env, policy, cfg
+        steps = cfg.rollout_steps(env.num_envs, self.comm.world_size)
+        self.buffer = RolloutBuffer(
+            steps, env.num_envs, env.obs_dim, env.action_dim, policy.cfg.num_experts, torch.device(env.device)
+        )
+        self.collector = Collector(env, policy, seed=rank_seed(seed, self.comm.rank))
+        self.ppo = PPO(policy, cfg, self.comm, seed=seed)
+        self.iteration = 0
+
+    def train_iteration(self) -> dict[str, float]:
+        stats = self.collector.collect(self.buffer)
+        metrics = self.ppo.update(self.buffer, self.collector.take_moments())
+        self.iteration += 1
+        metrics.update(summarize(self.comm.reduce_metrics({}, sums=stats.as_sums())))
+        metrics["iteration"] = float(self.iteration)
+        return metrics
+
+    def parts(self) -> dict[str, Any]:
+        """The stateful pieces a checkpoint stores (the env only if it can save its state)."""
+        parts = {"policy": self.policy, "ppo": self.ppo, "collector": self.collector}
+        if hasattr(self.env, "state_dict") and hasattr(self.env, "load_state_dict"):
+            parts["env"] = self.env
+        return parts
+
+    def save(self, path, config: dict[str, Any] | None = None):
+        """Atomic checkpoint of everything needed to continue bit for bit. Under DD-PPO call it on
+        every rank with a per-rank path if the env state matters (ranks' envs differ), or on rank 0
+        only to keep just the (identical) learner state."""
+        return save_checkpoint(path, self.parts(), iteration=self.iteration, config=config)
+
+    def load(self, path, restore_rng: bool = True) -> dict[str, Any]:
+        # Loaded on the CPU: generator states must be CPU tensors; each part moves its own
+        # tensors to its device.
+        payload = load_checkpoint(path, self.parts(), restore_rng_state=restore_rng)
+        self.iteration = payload["iteration"]
+        return payload

@@ -1,0 +1,246 @@
+"""Env protocol, on-device rollout buffer, GAE, and the collector that fills the buffer.
+
+Env protocol (batched over E envs, torch tensors on ``env.device``, auto-reset)::
+
+    env.num_envs, env.obs_dim, env.action_dim, env.body_dim: int, env.device: torch.device
+    env.reset() -> obs                                   (E, obs_dim) float32
+    env.step(actions (E, action_dim)) -> obs, reward, terminated, truncated, info
+        obs         (E, obs_dim)  first observation of the next step; for envs whose episode just
+                                  ended this is already the reset observation of the new episode
+        reward      (E,) float32  reward of the step just taken
+        terminated  (E,) bool     episode ended by the task (fall, clip end): no bootstrap
+        truncated   (E,) bool     episode cut by the time limit: bootstrap from V(final_obs)
+        info["final_obs"] (E, obs_dim)  the observation the step ended in, before auto-reset
+                                  (equal to obs where neither flag is set). Required.
+    optional, for exact resume: env.state_dict() -> dict, env.load_state_dict(dict)
+
+Returned tensors may be views of the env's own device buffers (``wp.to_torch``) that the next
+``step`` overwrites; the collector copies what it keeps.
+
+Buffers are (T, E, ...); flattened for minibatches env-major (index e·T + t), so the samples of a
+block of envs are contiguous — concatenating the buffers of W ranks along E gives exactly the
+W ranks' index ranges (see ``PPO(emulate_ranks=W)``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import torch
+
+from warpduel.errors import WarpduelError
+from warpduel.learn.normalizer import Moments
+
+
+class VecEnv(Protocol):
+    num_envs: int
+    obs_dim: int
+    action_dim: int
+    body_dim: int
+    device: torch.device
+
+    def reset(self) -> torch.Tensor: ...
+
+    def step(
+        self, actions: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor, dict[str, Any]]: ...
+
+
+_FIELDS = ("obs", "omega_prev", "actions", "log_probs", "values", "rewards", "terminated", "truncated", "final_values")
+
+
+class RolloutBuffer:
+    """T steps × E envs of transitions, on the device.
+
+    ``omega_prev`` is the ω̂_{t−1} the policy was given at step t (already reset to 1/N at an
+    episode start); PPO recomputes ω̂_t from it so stored actions are scored under the same ω̂.
+    ``final_values`` holds V(final_obs) for every step; GAE reads it only where ``truncated``.
+    """
+
+    def __init__(self, steps: int, num_envs: int, obs_dim: int, action_dim: int, num_experts: int, device):
+        T, E = steps, num_envs
+        f = dict(device=device, dtype=torch.float32)
+        self.obs = torch.zeros(T, E, obs_dim, **f)
+        self.omega_prev = torch.zeros(T, E, num_experts, **f)
+        self.actions = torch.zeros(T, E, action_dim, **f)
+        self.log_probs = torch.zeros(T, E, **f)
+        self.values = torch.zeros(T, E, **f)
+        self.rewards = torch.zeros(T, E, **f)
+        self.terminated = torch.zeros(T, E, dtype=torch.bool, device=device)
+        self.truncated = torch.zeros(T, E, dtype=torch.bool, device=device)
+        self.final_values = torch.zeros(T, E, **f)
+        self.last_values = torch.zeros(E, **f)  # V(obs after the last step), bootstrap of the tail
+
+    @property
+    def steps(self) -> int:
+        return self.rewards.shape[0]
+
+    @property
+    def num_envs(self) -> int:
+        return self.rewards.shape[1]
+
+    @classmethod
+    def cat(cls, buffers: list[RolloutBuffer]) -> RolloutBuffer:
+        """Buffers side by side along the env axis (one process holding several ranks' data)."""
+        out = cls.__new__(cls)
+        for name in (*_FIELDS, "last_values"):
+            setattr(out, name, torch.cat([getattr(b, name) for b in buffers], dim=1 if name != "last_values" else 0))
+        return out
+
+    def flat(self, x: torch.Tensor) -> torch.Tensor:
+        """(T, E, ...) → (E·T, ...) env-major."""
+        return x.transpose(0, 1).reshape(-1, *x.shape[2:])
+
+
+def compute_gae(
+    rewards: torch.Tensor,
+    values: torch.Tensor,
+    terminated: torch.Tensor,
+    truncated: torch.Tensor,
+    final_values: torch.Tensor,
+    last_values: torch.Tensor,
+    gamma: float,
+    lam: float,
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Advantages and returns (T, E). Vectorised over envs; the loop runs over time only.
+
+    At a terminated step the next value is 0; at a truncated step it is V(final_obs) (the episode
+    would have gone on); in both cases the λ-recursion does not run into the next episode.
+    """
+    T = rewards.shape[0]
+    adv = torch.zeros_like(rewards)
+    running = torch.zeros_like(last_values)
+    for t in reversed(range(T)):
+        next_v = last_values if t == T - 1 else values[t + 1]
+        next_v = torch.where(truncated[t], final_values[t], next_v)
+        next_v = torch.where(terminated[t], torch.zeros_like(next_v), next_v)
+        cont = (~(terminated[t] | truncated[t])).to(rewards.dtype)
+        delta = rewards[t] + gamma * next_v - values[t]
+        running = delta + gamma * lam * cont * running
+        adv[t] = running
+    return adv, adv + values
+
+
+@dataclass
+class RolloutStats:
+    """Device scalars (no host sync while collecting); ``as_sums`` for cross-rank reduction."""
+
+    reward_sum: torch.Tensor
+    steps: int
+    episodes: torch.Tensor
+    episode_return_sum: torch.Tensor
+    episode_length_sum: torch.Tensor
+    terminated: torch.Tensor
+    truncated: torch.Tensor
+
+    def as_sums(self) -> dict[str, float]:
+        return {
+            "reward_sum": float(self.reward_sum),
+            "samples": float(self.steps),
+            "episodes": float(self.episodes),
+            "episode_return_sum": float(self.episode_return_sum),
+            "episode_length_sum": float(self.episode_length_sum),
+            "terminated": float(self.terminated),
+            "truncated": float(self.truncated),
+        }
+
+
+def summarize(sums: dict[str, float]) -> dict[str, float]:
+    """Means from (possibly all-reduced) sums; episode means are NaN when no episode ended."""
+    eps = sums["episodes"]
+    nan = float("nan")
+    return {
+        "reward_mean": sums["reward_sum"] / max(sums["samples"], 1.0),
+        "episodes": eps,
+        "episode_return": sums["episode_return_sum"] / eps if eps else nan,
+        "episode_length": sums["episode_length_sum"] / eps if eps else nan,
+        "terminated_frac": sums["terminated"] / eps if eps else nan,
+    }
+
+
+class Collector:
+    """Steps the env with the policy and fills a buffer. Keeps, between iterations, the current
+    observation, ω̂ per env, the running episode returns, and its own action-noise generator."""
+
+    def __init__(self, env: VecEnv, policy, seed: int):
+        self.env = env
+        self.policy = policy
+        self.device = torch.device(env.device)
+        self.generator = torch.Generator(device=self.device)
+        self.generator.manual_seed(seed)
+        self.obs = env.reset()
+        E = env.num_envs
+        self.omega = policy.initial_state(E, self.device)
+        self.ep_return = torch.zeros(E, device=self.device)
+        self.ep_length = torch.zeros(E, device=self.device)
+        self.moments = Moments.zeros(env.obs_dim, self.device)
+
+    def collect(self, buf: RolloutBuffer) -> RolloutStats:
+        """Fill ``buf`` with T steps. Observation moments of the inputs seen are accumulated in
+        ``self.moments`` (merge them into the normaliser after the PPO update, see ``PPO.update``)."""
+        policy, env = self.policy, self.env
+        zero = torch.zeros((), device=self.device)
+        reward_sum, episodes, ret_sum, len_sum, n_term, n_trunc = (zero.clone() for _ in range(6))
+        for t in range(buf.steps):
+            obs = self.obs
+            out = policy.act(obs, self.omega, generator=self.generator)
+            buf.obs[t].copy_(obs)
+            buf.omega_prev[t].copy_(self.omega)
+            buf.actions[t].copy_(out.actions)
+            buf.log_probs[t].copy_(out.log_prob)
+            buf.values[t].copy_(out.value)
+            self.moments = self.moments.merge(Moments.of_batch(obs))
+
+            next_obs, reward, terminated, truncated, info = env.step(out.actions)
+            if "final_obs" not in info:
+                raise WarpduelError("env.step must return info['final_obs'] (observation before auto-reset)")
+            with torch.no_grad():
+                # Computed for every env (no host sync to pick the truncated ones); GAE reads it
+                # only where truncated.
+                buf.final_values[t].copy_(policy.value(info["final_obs"]))
+            buf.rewards[t].copy_(reward)
+            buf.terminated[t].copy_(terminated)
+            buf.truncated[t].copy_(truncated)
+
+            done = terminated | truncated
+            done_f = done.to(torch.float32)
+            self.ep_return += reward
+            self.ep_length += 1.0
+            reward_sum += reward.sum()
+            episodes += done_f.sum()
+            ret_sum += (self.ep_return * done_f).sum()
+            len_sum += (self.ep_length * done_f).sum()
+            n_term += terminated.sum()
+            n_trunc += (truncated & ~terminated).sum()
+            self.ep_return *= 1.0 - done_f
+            self.ep_length *= 1.0 - done_f
+            self.omega = policy.reset_state(out.omega_hat, done)
+            self.obs = next_obs
+        with torch.no_grad():
+            buf.last_values.copy_(policy.value(self.obs))
+        steps = buf.steps * buf.num_envs
+        return RolloutStats(reward_sum, steps, episodes, ret_sum, len_sum, n_term, n_trunc)
+
+    def take_moments(self) -> Moments:
+        m, self.moments = self.moments, Moments.zeros(self.env.obs_dim, self.device)
+        return m
+
+    def state_dict(self) -> dict[str, Any]:
+        return {
+            "obs": self.obs.clone(),
+            "omega": self.omega.clone(),
+            "ep_return": self.ep_return.clone(),
+            "ep_length": self.ep_length.clone(),
+            "generator": self.generator.get_state(),
+            "moments": [self.moments.count.clone(), self.moments.mean.clone(), self.moments.m2.clone()],
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        d = self.device
+        self.obs = state["obs"].to(d).clone()
+        self.omega = state["omega"].to(d).clone()
+        self.ep_return = state["ep_return"].to(d).clone()
+        self.ep_length = state["ep_length"].to(d).clone()
+        self.generator.set_state(state["generator"].cpu())
+        self.moments = Moments(*(x.to(d).clone() for x in state["moments"]))
