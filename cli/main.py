@@ -118,6 +118,17 @@ def bench(
         console.print(table)
 
 
+@app.command()
+def plot(
+    run_dir: Path = typer.Argument(..., help="A run directory written by pretrain or transfer."),
+    output: Path = typer.Option(Path("curves.png"), "-o", "--output", help="Image to write (.png, .pdf, .svg)."),
+) -> None:
+    """Draw a run's learning curves (reward, episode length, samples/s, reward terms, losses, KL)."""
+    from warpduel.plot import plot_run
+
+    console.print(f"wrote {plot_run(run_dir, output)}")
+
+
 class _nullcontext:
     def __enter__(self):
         return self

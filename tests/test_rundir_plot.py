@@ -1,0 +1,63 @@
+"""Run directories (config, metrics, TensorBoard) and the learning-curve plot."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from warpduel.config import WorldConfig
+from warpduel.errors import WarpduelError
+from warpduel.learn.rundir import RunDir, read_metrics
+from warpduel.plot import plot_run
+
+
+def _fake_run(path, iterations=5):
+    run = RunDir(path)
+    run.write_config(WorldConfig())
+    for i in range(iterations):
+        run.log(i, {"samples": 1000 * (i + 1), "mean_reward": 0.1 * i, "episode_length": 10 + i,
+                    "samples_per_s": 500.0, "policy_loss": 1.0 / (i + 1), "value_loss": 2.0, "kl": 0.01,
+                    "lr": 2e-5, "expert_0": 0.5, "expert_1": 0.5})
+    run.close()
+    return run
+
+
+def test_rundir_writes_config_metrics_and_events(tmp_path):
+    run = _fake_run(tmp_path / "run")
+    assert "physics_hz = 480" in (run.path / "config.toml").read_text()
+    rows = read_metrics(run.path)
+    assert [r["iteration"] for r in rows] == list(range(5))
+    assert any(p.name.startswith("events.out.tfevents") for p in (run.path / "tb").iterdir())
+
+
+def test_rundir_refuses_to_overwrite_and_resume_needs_a_run(tmp_path):
+    _fake_run(tmp_path / "run")
+    with pytest.raises(WarpduelError, match="already holds a run"):
+        RunDir(tmp_path / "run", tensorboard=False)
+    with pytest.raises(WarpduelError, match="nothing to resume"):
+        RunDir(tmp_path / "empty", resume=True, tensorboard=False)
+    run = RunDir(tmp_path / "run", resume=True, tensorboard=False)
+    run.truncate_metrics(2)
+    assert [r["iteration"] for r in read_metrics(run.path)] == [0, 1, 2]
+
+
+def test_plot_writes_png(tmp_path):
+    run = _fake_run(tmp_path / "run")
+    out = plot_run(run.path, tmp_path / "curves.png")
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_plot_cli_and_errors(tmp_path):
+    run = _fake_run(tmp_path / "run")
+    res = subprocess.run([sys.executable, "-m", "warpduel.cli", "plot", str(run.path), "-o", str(tmp_path / "c.png")],
+                         capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    res = subprocess.run([sys.executable, "-m", "warpduel.cli", "plot", str(tmp_path / "nope")],
+                         capture_output=True, text=True)
+    assert res.returncode == 2 and "no metrics.jsonl" in res.stderr and "Traceback" not in res.stderr
+    (run.path / "metrics.jsonl").write_text(json.dumps({"iteration": 0}) + "\nnot json\n")
+    with pytest.raises(WarpduelError, match=":2: not a JSON line"):
+        read_metrics(run.path)

@@ -1,0 +1,109 @@
+"""A training run's directory: resolved config, per-iteration metrics, TensorBoard events.
+
+    RUN_DIR/config.toml        the resolved configuration (every number the run used)
+    RUN_DIR/metrics.jsonl      one JSON object per iteration
+    RUN_DIR/tb/                TensorBoard events (same scalars as metrics.jsonl)
+    RUN_DIR/checkpoints/       written by warpduel.learn.checkpoint
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+from pathlib import Path
+from typing import Any
+
+import tomli_w
+
+from warpduel.errors import WarpduelError
+
+
+def config_to_dict(cfg: Any) -> Any:
+    """Dataclasses → plain dicts that TOML can hold (tuples become lists, None is dropped)."""
+    if dataclasses.is_dataclass(cfg):
+        return {f.name: config_to_dict(getattr(cfg, f.name)) for f in dataclasses.fields(cfg)
+                if getattr(cfg, f.name) is not None}
+    if isinstance(cfg, dict):
+        return {str(k): config_to_dict(v) for k, v in cfg.items() if v is not None}
+    if isinstance(cfg, (list, tuple)):
+        return [config_to_dict(v) for v in cfg]
+    if isinstance(cfg, Path):
+        return str(cfg)
+    return cfg
+
+
+class RunDir:
+    """Create a fresh run directory, or reopen one to resume (metrics are appended)."""
+
+    def __init__(self, path: str | Path, resume: bool = False, tensorboard: bool = True):
+        self.path = Path(path)
+        self.checkpoints = self.path / "checkpoints"
+        if resume:
+            if not (self.path / "config.toml").is_file():
+                raise WarpduelError(f"{self.path}: nothing to resume (no config.toml)",
+                                    hint="drop --resume to start a new run")
+        elif self.path.exists() and any(self.path.iterdir()):
+            raise WarpduelError(f"{self.path}: run directory already holds a run",
+                                hint="pass --resume to continue it, or choose another --run-dir")
+        self.checkpoints.mkdir(parents=True, exist_ok=True)
+        self._writer = None
+        if tensorboard:
+            from torch.utils.tensorboard import SummaryWriter
+
+            self._writer = SummaryWriter(log_dir=str(self.path / "tb"))
+
+    def write_config(self, cfg: Any) -> Path:
+        target = self.path / "config.toml"
+        tmp = target.with_suffix(".toml.tmp")
+        tmp.write_text(tomli_w.dumps(config_to_dict(cfg)))
+        os.replace(tmp, target)
+        return target
+
+    def log(self, iteration: int, metrics: dict[str, float]) -> None:
+        row = {"iteration": int(iteration), **{k: _plain(v) for k, v in metrics.items()}}
+        with open(self.path / "metrics.jsonl", "a") as f:
+            f.write(json.dumps(row) + "\n")
+        if self._writer is not None:
+            for k, v in row.items():
+                if k != "iteration" and isinstance(v, (int, float)) and math.isfinite(v):
+                    self._writer.add_scalar(k, v, iteration)
+            self._writer.flush()
+
+    def truncate_metrics(self, last_iteration: int) -> None:
+        """On resume, drop rows written after the checkpoint so the log has no duplicates."""
+        path = self.path / "metrics.jsonl"
+        if not path.exists():
+            return
+        rows = [line for line in path.read_text().splitlines()
+                if line.strip() and json.loads(line)["iteration"] <= last_iteration]
+        path.write_text("".join(r + "\n" for r in rows))
+
+    def close(self) -> None:
+        if self._writer is not None:
+            self._writer.close()
+
+
+def _plain(v):
+    if hasattr(v, "item"):
+        return v.item()
+    return v
+
+
+def read_metrics(path: str | Path) -> list[dict]:
+    path = Path(path)
+    file = path / "metrics.jsonl" if path.is_dir() else path
+    if not file.is_file():
+        raise WarpduelError(f"{path}: no metrics.jsonl", hint="point at a run directory made by pretrain/transfer")
+    rows = []
+    for n, line in enumerate(file.read_text().splitlines(), 1):
+        if not line.strip():
+            continue
+        try:
+            rows.append(json.loads(line))
+        except json.JSONDecodeError:
+            raise WarpduelError(f"{file}:{n}: not a JSON line") from None
+    if not rows:
+        raise WarpduelError(f"{file}: no iterations logged yet")
+    return rows
