@@ -31,3 +31,10 @@ def keep_max_and_clear(force_now: wp.array[wp.float32], force_max: wp.array[wp.f
     i = wp.tid()
     force_max[i] = wp.max(force_max[i], force_now[i])
     force_now[i] = 0.0
+
+
+@wp.kernel
+def flag_positive(force: wp.array[wp.float32], flag: wp.array[wp.int32]):
+    """1 where a (world, player) felt any ground force on a non-foot shape this step."""
+    i = wp.tid()
+    flag[i] = wp.where(force[i] > 0.0, 1, 0)

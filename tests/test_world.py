@@ -157,3 +157,16 @@ def test_distances_used_by_the_strike_tests_are_the_start_distance(boxing_world,
         q, _ = world.default_joint_state()
         assert q[0, 1, 0] - q[0, 0, 0] == pytest.approx(d)
         assert wp.get_device(world.device).is_cpu
+
+
+def test_fall_flag_set_only_for_the_fallen_player(boxing_world):
+    world = boxing_world
+    q, qd = world.default_joint_state()
+    # world 1, player 1 lies on its back just above the ground; everyone else stands
+    q[1, 1, 2] = 0.12
+    q[1, 1, 3:7] = [0.0, -np.sin(np.pi / 4), 0.0, np.cos(np.pi / 4)]
+    world.reset(np.ones(world.worlds, bool), q, qd)
+    for _ in range(10):
+        world.step(np.zeros(world.actions.shape, np.float32))
+    fallen = world.fallen.numpy().reshape(world.worlds, world.players)
+    assert fallen.tolist() == [[0, 0], [0, 1]]

@@ -19,7 +19,7 @@ from warpduel.character import CharacterInfo, inspect_character
 from warpduel.config import SimConfig, SportConfig, WorldConfig
 from warpduel.errors import AssetError, WarpduelError
 from warpduel.kernels import body_state as bs_kernels
-from warpduel.kernels.contact import keep_max_and_clear, reduce_strike_forces
+from warpduel.kernels.contact import flag_positive, keep_max_and_clear, reduce_strike_forces
 from warpduel.kernels.pd import actions_to_targets
 from warpduel.kernels.reset import expand_world_mask, write_masked_joint_state
 
@@ -231,6 +231,26 @@ class DuelWorld:
         self._force_now = wp.zeros(per_world_players, dtype=wp.float32)
         self.strike_force = wp.zeros(per_world_players, dtype=wp.float32)
         self.striker_shapes, self.target_shapes = strikers, targets
+        self._build_ground_sensor(SensorContact)
+
+    def _build_ground_sensor(self, SensorContact) -> None:
+        """Which players touch the ground with anything but their feet (a fall, SPEC)."""
+        feet = set(self._shape_indices("foot"))
+        per_player = self._player_builder.shape_count
+        starts = self.model.shape_world_start.numpy()
+        body_shapes = [int(starts[w] + self._arena_shape_count + p * per_player + i)
+                       for w in range(self.worlds) for p in range(self.players) for i in range(per_player)]
+        body_shapes = [i for i in body_shapes if i not in feet]
+        ground = [i for i, label in enumerate(self.model.shape_label) if label == "ground_plane"]
+        self.ground_sensor = SensorContact(self.model, sensing_shapes=body_shapes, counterpart_shapes=ground,
+                                           measure_total=False, request_contact_attributes=False)
+        rows = np.asarray(self.ground_sensor.sensing_indices, dtype=np.int64)
+        world_of_row = self.model.shape_body.numpy()[rows] // self.layout.bodies_per_world
+        self._ground_row_slot = wp.array((world_of_row * self.players + self._shape_player(rows)).astype(np.int32),
+                                         dtype=wp.int32)
+        self._ground_col = wp.ones((len(rows), self.ground_sensor.force_matrix.shape[1]), dtype=wp.int32)
+        self._ground_force = wp.zeros(self.worlds * self.players, dtype=wp.float32)
+        self.fallen = wp.zeros(self.worlds * self.players, dtype=wp.int32)
 
     def _build_buffers(self) -> None:
         rows = self.worlds * self.players
@@ -253,6 +273,7 @@ class DuelWorld:
             "actions": wp.to_torch(self.actions).view(*shape, -1),
             "body_state": wp.to_torch(self.body_state).view(*shape, -1),
             "strike_force": wp.to_torch(self.strike_force).view(*shape),
+            "fallen": wp.to_torch(self.fallen).view(*shape),
         }
 
     def link_poses(self) -> np.ndarray:
@@ -274,14 +295,22 @@ class DuelWorld:
                              observables=obs)
             self.state_0, self.state_1 = self.state_1, self.state_0
             if sample:
-                self._sample_contacts()
+                self._sample_contacts(last)
         if sim.substeps % 2:
             # An odd number of swaps would leave the result in the other buffer; graphs need the
             # same buffer at the start of every replay.
             self.state_1.assign(self.state_0)
             self.state_0, self.state_1 = self.state_1, self.state_0
 
-    def _sample_contacts(self) -> None:
+    def _sample_contacts(self, last: bool) -> None:
+        if last:
+            self.ground_sensor.update(self.state_0, self.contacts, observables=self.observables)
+            gm = self.ground_sensor.force_matrix
+            self._ground_force.zero_()
+            wp.launch(reduce_strike_forces, dim=gm.shape,
+                      inputs=[gm, self.ground_sensor.force_matrix_friction, self._ground_row_slot, self._ground_col],
+                      outputs=[self._ground_force])
+            wp.launch(flag_positive, dim=self.fallen.shape[0], inputs=[self._ground_force], outputs=[self.fallen])
         self.sensor.update(self.state_0, self.contacts, observables=self.observables)
         fm = self.sensor.force_matrix
         wp.launch(reduce_strike_forces, dim=fm.shape,
