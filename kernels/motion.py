@@ -135,8 +135,10 @@ def draw_clip_times(
     if mask:
         if not mask[n]:
             return
-    # One stream per (draw call, row): reproducible from the seed, independent of the mask.
-    state = wp.rand_init(seed, counter[0] * clip.shape[0] + n)
+    # One stream per (draw call, row): reproducible from the seed, independent of the mask and
+    # of how many rows earlier calls had (the call's seed is hashed from the call counter).
+    call = wp.rand_init(seed, counter[0])
+    state = wp.rand_init(wp.randi(call), n)
     clips = cum_weight.shape[0]
     target = wp.randf(state) * cum_weight[clips - 1]
     c = int(0)

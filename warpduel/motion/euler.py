@@ -4,7 +4,12 @@ Every rotation has two XYZ solutions, (a, b, c) and (a + pi, pi - b, c + pi), ea
 to 2 pi per angle, and at gimbal lock (b = +-pi/2) only c + sign(b) a is defined. A motion
 needs one smooth curve per angle, so frame by frame we take the solution nearest to the previous
 frame's angles (unwrapping by 2 pi), switching to the other solution only when that brings the
-joint clearly back inside its limits; at gimbal lock the undetermined split of x and z is the one that changes them least.
+joint clearly back inside its limits; at gimbal lock the undetermined split of x and z is the
+one that changes them least.
+
+Near (not at) the lock x and z are determined but ill-conditioned: a small rotation change moves
+them a lot (a shoulder whose arm points straight forward has b = -90°), which shows up as large
+angle rates. That is a property of the joint's XYZ parametrisation, not of the data.
 """
 
 from __future__ import annotations

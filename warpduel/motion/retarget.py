@@ -40,7 +40,7 @@ from .euler import euler_xyz_continuous
 from .joint_map import load_joint_map, resolve_joint_map
 from .mocap import Mocap, rest_positions
 from .quat import quat_conj, quat_from_axis_angle, quat_mul, quat_rotate
-from .rig import D6, FIXED, CharacterRig, forward_kinematics, load_rig
+from .rig import FIXED, CharacterRig, forward_kinematics, load_rig
 
 # The character's left/right hip links define its left (+Y) and so, with Z up, its forward.
 HIP_PAIR = ("lhip", "rhip")
@@ -130,14 +130,17 @@ def make_continuous(q: np.ndarray) -> np.ndarray:
 
 
 def read_mocap(path: str | Path, asf: str | Path | None = None) -> Mocap:
-    """A .bvh file, or a CMU .amc with its .asf (default: ``<subject>.asf`` next to the .amc)."""
+    """A .bvh file, or a CMU .amc with its .asf (default: ``<subject>.asf`` next to the .amc).
+
+    A BVH's frame 0 is dropped when all its rotations are exactly zero (a cgspeed T-pose)."""
     from .asf_amc import read_asf_amc  # noqa: PLC0415
     from .bvh import read_bvh  # noqa: PLC0415
 
     path = Path(path)
     suffix = path.suffix.lower()
     if suffix == ".bvh":
-        return read_bvh(path)
+        # cgspeed conversions start with an all-zero T-pose frame that is not part of the take.
+        return read_bvh(path, skip_first_frame=None)
     if suffix == ".amc":
         if asf is None:
             asf = path.with_name(path.stem.split("_")[0] + ".asf")
