@@ -24,6 +24,10 @@ app = typer.Typer(
 console = Console()
 err_console = Console(stderr=True)
 
+from warpduel.cli.motion_cmd import motion_app  # noqa: E402  (sub-commands live in their own modules)
+
+app.add_typer(motion_app, name="motion")
+
 
 def _version(value: bool) -> None:
     if value:
