@@ -2,7 +2,9 @@
 
 Terms (weighted means over the 3-DoF joints, end effectors in the facing frame):
     e_pose = Σ_j w_j θ_j² / Σ_j w_j   θ_j = angle of q_sim,j⁻¹ q_ref,j, q = Rx·Ry·Rz of the joint angles
-    e_vel  = Σ_j w_j |q̇_sim,j − q̇_ref,j|² / Σ_j w_j
+    e_vel  = Σ_j w_j |ω_sim,j − ω_ref,j|² / Σ_j w_j   ω_j = angular velocity of joint j's child link
+             (facing frame). Not joint-angle rates: those blow up near the XYZ gimbal (a jab's
+             shoulder at −90° about Y), where link angular velocities stay well defined.
     e_ee   = mean_e |p_sim,e − p_ref,e|²
     e_root = w_p Δp² + w_θ Δθ² + w_v Δv² + w_ω Δω²   (root joint coordinates and velocities)
     e_com  = w_p Δp² + w_v Δv²                         (centre of mass, facing frame)
@@ -45,6 +47,7 @@ def imitation_reward(
     sim_bs: wp.array2d[wp.float32],  # (worlds, body_state_dim)
     ref_bs: wp.array2d[wp.float32],
     joint_weight: wp.array[wp.float32],  # (joints,)
+    joint_child: wp.array[wp.int32],  # (joints,) link index of each joint's child
     ee_links: wp.array[wp.int32],
     links: int,
     k: wp.array[wp.float32],  # k_pose, k_vel, k_ee, k_root, k_com
@@ -64,8 +67,8 @@ def imitation_reward(
         qr = joint_quat(ref_q[w, o], ref_q[w, o + 1], ref_q[w, o + 2])
         wj = joint_weight[j]
         e_pose += wj * quat_angle_sq(qs, qr)
-        od = 6 + 3 * j
-        dv = vec_at(sim_qd, w, od) - vec_at(ref_qd, w, od)
+        ow = joint_child[j] * PER_LINK + 10
+        dv = vec_at(sim_bs, w, ow) - vec_at(ref_bs, w, ow)
         e_vel += wj * wp.dot(dv, dv)
         w_sum += wj
     e_pose = e_pose / w_sum

@@ -21,6 +21,8 @@ class ImitationReward:
         self.links = len(link_names)
         with wp.ScopedDevice(device):
             self.joint_weight = wp.array([weights.get(j, 1.0) for j in joint_names], dtype=wp.float32)
+            # a 3-DoF joint is named after its child link (see warpduel.world.Layout.joint_names)
+            self.joint_child = wp.array([list(link_names).index(j) for j in joint_names], dtype=wp.int32)
             self.ee_links = wp.array([list(link_names).index(n) for n in cfg.end_effectors], dtype=wp.int32)
             self.k = wp.array([cfg.k_pose, cfg.k_vel, cfg.k_ee, cfg.k_root, cfg.k_com], dtype=wp.float32)
             self.reward = wp.zeros(worlds, dtype=wp.float32)
@@ -30,7 +32,7 @@ class ImitationReward:
 
     def compute(self, sim_q, sim_qd, ref_q, ref_qd, sim_bs, ref_bs) -> wp.array:
         wp.launch(imitation_reward, dim=self.reward.shape[0],
-                  inputs=[sim_q, sim_qd, ref_q, ref_qd, sim_bs, ref_bs, self.joint_weight, self.ee_links,
+                  inputs=[sim_q, sim_qd, ref_q, ref_qd, sim_bs, ref_bs, self.joint_weight, self.joint_child, self.ee_links,
                           self.links, self.k, self.root_w, self.com_w],
                   outputs=[self.reward, self.terms])
         return self.reward
@@ -52,7 +54,8 @@ def reference_numpy(cfg: ImitationRewardConfig, joint_names, link_names, sim_q, 
     ang_r = ref_q[:, 7:7 + 3 * J].reshape(-1, J, 3)
     qs, qr = quat_from_euler(ang_s, "XYZ"), quat_from_euler(ang_r, "XYZ")
     e_pose = (angle_sq(qs, qr) * wj).sum(1) / wj.sum()
-    dv = (sim_qd[:, 6:6 + 3 * J] - ref_qd[:, 6:6 + 3 * J]).reshape(-1, J, 3)
+    child = [list(link_names).index(j) for j in joint_names]
+    dv = np.stack([sim_bs[:, 13 * c + 10:13 * c + 13] - ref_bs[:, 13 * c + 10:13 * c + 13] for c in child], 1)
     e_vel = ((dv ** 2).sum(-1) * wj).sum(1) / wj.sum()
     ee = [list(link_names).index(n) for n in cfg.end_effectors]
     pe = np.stack([sim_bs[:, 13 * i:13 * i + 3] - ref_bs[:, 13 * i:13 * i + 3] for i in ee], 1)
