@@ -29,6 +29,7 @@ def expand_world_mask(
     articulation_mask: wp.array[wp.bool],  # (worlds * players,)
     solver_mask: wp.array[wp.bool],  # (worlds + 1,) last entry = global world, never reset
     force_max: wp.array[wp.float32],  # (worlds * players,) cleared for reset worlds
+    fallen: wp.array[wp.int32],  # (worlds * players,) cleared for reset worlds
 ):
     row = wp.tid()
     world = row // players
@@ -38,3 +39,4 @@ def expand_world_mask(
         solver_mask[world] = m
     if m:
         force_max[row] = 0.0
+        fallen[row] = 0

@@ -19,7 +19,7 @@ from pathlib import Path
 
 from pxr import Gf, Sdf, Usd, UsdGeom, UsdPhysics, UsdShade
 
-from warpduel.skeleton import CHARACTERS, DEG, CharacterSpec, Shape
+from warpduel.skeleton import ARMATURE, CHARACTERS, DEG, CharacterSpec, Shape
 
 ROLE_ATTR = "warpduel:role"
 PER_DEG = math.pi / 180.0
@@ -117,6 +117,7 @@ def build_character(spec: CharacterSpec, path: Path) -> None:
         if link.limits is None:
             continue
         prim = joint.GetPrim()
+        prim.CreateAttribute("newton:armature", Sdf.ValueTypeNames.Float, custom=True).Set(ARMATURE)
         for axis in ("transX", "transY", "transZ"):
             lim = UsdPhysics.LimitAPI.Apply(prim, axis)
             lim.CreateLowAttr(1.0)  # low > high locks the axis

@@ -86,6 +86,11 @@ G_NECK = Gains(200.0, 300.0)
 G_ARM = Gains(400.0, 500.0)
 G_ELBOW = Gains(300.0, 500.0)
 
+# Joint armature (kg·m², reflected rotor inertia). Not in SPEC: with none, MuJoCo-Warp went NaN
+# within two steps when the light forearms (1.5 kg) were driven by kp 300 from far off target;
+# 0.02, as in MuJoCo's humanoid models, keeps them stable at 480 Hz.
+ARMATURE = 0.02
+
 ROOT_HEIGHT = 0.935  # feet boxes rest 5 mm above the ground at rest
 SHOULDER_Y = 0.21
 HIP_Y = 0.085

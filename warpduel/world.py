@@ -417,8 +417,7 @@ class DuelWorld:
         """
         lay = self.layout
         with wp.ScopedDevice(self.device):
-            self._reset_mask.assign(wp.array(np.asarray(mask, dtype=bool).reshape(self.worlds), dtype=wp.bool)
-                                    if not hasattr(mask, "is_cuda") else wp.from_torch(mask.bool()))
+            self._reset_mask.assign(self._as_mask(mask))
             self._reset_q.assign(self._as_warp(joint_q, (self.worlds, lay.coords_per_world)))
             self._reset_qd.assign(self._as_warp(joint_qd, (self.worlds, lay.dofs_per_world)))
             wp.launch(write_masked_joint_state, dim=(self.worlds, max(lay.coords_per_world, lay.dofs_per_world)),
@@ -426,13 +425,48 @@ class DuelWorld:
                       outputs=[self.state_0.joint_q, self.state_0.joint_qd])
             wp.launch(expand_world_mask, dim=self.worlds * self.players,
                       inputs=[self._reset_mask, self.players],
-                      outputs=[self._art_mask, self._solver_mask, self.strike_force])
+                      outputs=[self._art_mask, self._solver_mask, self.strike_force, self.fallen])
             self._newton.eval_fk(self.model, self.state_0.joint_q, self.state_0.joint_qd, self.state_0,
                                  mask=self._art_mask)
             self.solver.reset(self.state_0, world_mask=self._solver_mask, flags=0)
             self._compute_body_state()
 
+    # ------------------------------------------------------------------ checkpoints
+    def _persistent_arrays(self) -> dict[str, wp.array]:
+        """Everything a step reads that an earlier step wrote: enough to continue bit for bit."""
+        arrays = {
+            "joint_q": self.state_0.joint_q, "joint_qd": self.state_0.joint_qd,
+            "body_q": self.state_0.body_q, "body_qd": self.state_0.body_qd,
+            "joint_target_q": self.control.joint_target_q, "actions": self.actions,
+            "body_state": self.body_state, "facing": self.facing,
+            "strike_force": self.strike_force, "fallen": self.fallen,
+        }
+        data = getattr(self.solver, "mjw_data", None)
+        if data is not None:
+            arrays["mjw_qacc_warmstart"] = data.qacc_warmstart  # MuJoCo's solver warm start
+        return arrays
+
+    def state_dict(self) -> dict:
+        return {k: a.numpy().copy() for k, a in self._persistent_arrays().items()}
+
+    def load_state_dict(self, state: dict) -> None:
+        for k, a in self._persistent_arrays().items():
+            src = np.asarray(state[k])
+            if src.shape != a.numpy().shape:
+                raise WarpduelError(f"saved world state {k} has shape {src.shape}, this world has {tuple(a.shape)}",
+                                    hint="resume with the same --worlds and character")
+            a.assign(wp.array(src, dtype=a.dtype, device=self.device))
+
+    def _as_mask(self, mask) -> wp.array:
+        if isinstance(mask, wp.array):
+            return mask
+        if hasattr(mask, "is_cuda"):
+            return wp.from_torch(mask.bool().contiguous())
+        return wp.array(np.asarray(mask, dtype=bool).reshape(self.worlds), dtype=wp.bool, device=self.device)
+
     def _as_warp(self, x, shape) -> wp.array:
+        if isinstance(x, wp.array):
+            return x.reshape(shape)
         if hasattr(x, "is_cuda"):
             return wp.from_torch(x.reshape(shape).contiguous().float())
         return wp.array(np.asarray(x, dtype=np.float32).reshape(shape), dtype=wp.float32, device=self.device)
