@@ -14,6 +14,17 @@ What is all-reduced, and why each is needed for ranks to stay identical:
 - logged metrics (mean over ranks; episode returns as sums and counts).
 Parameters are broadcast from rank 0 once at start; after that the identical updates keep them
 equal.
+
+Per rank, in this order::
+
+    ctx = init_distributed()                      # before building any env or model
+    seed_everything(rank_seed(seed, ctx.rank))
+    env = SomeEnv(..., device=ctx.device)         # Warp's current device is already this rank's GPU
+    policy = Policy(env.obs_dim, policy_cfg).to(ctx.device)
+    trainer = Trainer(env, policy, ppo_cfg, seed=seed, comm=Communicator())
+    for _ in range(ppo_cfg.iterations):
+        metrics = trainer.train_iteration()       # already reduced over ranks
+        if ctx.is_main: log(metrics)
 """
 
 from __future__ import annotations
@@ -27,6 +38,7 @@ import numpy as np
 import torch
 import torch.distributed as dist
 
+from warpduel.errors import WarpduelError
 from warpduel.learn.normalizer import Moments
 
 
@@ -129,12 +141,16 @@ class Communicator:
             t.div_(self.world_size)
         return t
 
-    def all_reduce_gradients(self, params: list[torch.Tensor], extra: torch.Tensor | None = None) -> torch.Tensor | None:
+    def all_reduce_gradients(
+        self, params: list[torch.Tensor], extra: torch.Tensor | None = None
+    ) -> torch.Tensor | None:
         """Average the gradients of ``params`` (and the 1-D ``extra`` statistics) over ranks in one
         flat all-reduce. A parameter without a gradient contributes zeros (same on every rank)."""
         if not self.active:
             return extra
-        flat = [p.grad.reshape(-1) if p.grad is not None else torch.zeros(p.numel(), device=p.device) for p in params]
+        flat = [
+            p.grad.reshape(-1) if p.grad is not None else torch.zeros(p.numel(), device=p.device) for p in params
+        ]
         if extra is not None:
             flat.append(extra.reshape(-1).to(flat[0].dtype) if flat else extra.reshape(-1))
         buf = torch.cat(flat)
@@ -188,6 +204,19 @@ class Communicator:
         out = {k: float(t[i]) / self.world_size for i, k in enumerate(keys)}
         out.update({k: float(t[len(keys) + i]) for i, k in enumerate(skeys)})
         return out
+
+    def assert_same(self, value: int, what: str, device: torch.device | str = "cpu") -> None:
+        """Fail loudly (instead of deadlocking in a later collective) when ranks disagree on a
+        count that fixes how many collectives follow, e.g. minibatches per epoch."""
+        if not self.active:
+            return
+        t = torch.tensor([value, -value], dtype=torch.int64, device=device)
+        dist.all_reduce(t, op=dist.ReduceOp.MAX, group=self.group)
+        if int(t[0]) != value or int(-t[1]) != value:
+            raise WarpduelError(
+                f"DD-PPO ranks disagree on {what}: this rank has {value}, the ranks {int(-t[1])}..{int(t[0])}",
+                hint="give every rank the same number of envs",
+            )
 
     def barrier(self) -> None:
         if self.active:

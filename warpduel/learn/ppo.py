@@ -61,21 +61,20 @@ class PPO:
         for g in self.optimizer.param_groups:
             g["lr"] = lr
 
-    def _minibatches(self, n_local: int, device) -> list[torch.Tensor]:
-        """Index sets of one epoch. Per (real or emulated) rank: a permutation of its own n samples
-        cut into minibatch_size / W pieces; the remainder of the permutation is dropped."""
+    def _minibatches(self, n_local: int, device) -> torch.Tensor:
+        """Index sets of one epoch, (num_minibatches, size). Per (real or emulated) rank: a
+        permutation of its own n samples cut into minibatch_size / W pieces; the remainder of the
+        permutation is dropped. Drawn on the CPU (device-independent, checkpointable generator)
+        and moved in one copy per epoch."""
         W = self.emulate_ranks
         per_shard = n_local // W
         mb = max(1, self.cfg.minibatch_size // (self.comm.world_size * W))
         mb = min(mb, per_shard)
-        perm = torch.randperm(per_shard, generator=self.generator)
-        out = []
-        for k in range(per_shard // mb):
-            idx = perm[k * mb : (k + 1) * mb]
-            if W > 1:
-                idx = torch.cat([idx + s * per_shard for s in range(W)])
-            out.append(idx.to(device))
-        return out
+        count = per_shard // mb
+        perm = torch.randperm(per_shard, generator=self.generator)[: count * mb].reshape(count, mb)
+        if W > 1:
+            perm = torch.cat([perm + s * per_shard for s in range(W)], dim=1)
+        return perm.to(device)
 
     def _trainable(self) -> list[torch.Tensor]:
         return [p for p in self.policy.parameters() if p.requires_grad]
@@ -84,7 +83,8 @@ class PPO:
         """PPO epochs on ``buf``, then merge ``obs_moments`` (this rank's) into the normaliser."""
         cfg, comm, policy = self.cfg, self.comm, self.policy
         adv, ret = compute_gae(
-            buf.rewards, buf.values, buf.terminated, buf.truncated, buf.final_values, buf.last_values, cfg.gamma, cfg.lam
+            buf.rewards, buf.values, buf.terminated, buf.truncated, buf.final_values, buf.last_values,
+            cfg.gamma, cfg.lam,
         )
         if cfg.normalize_advantages:
             mean, var = comm.batch_mean_var(adv)
@@ -100,6 +100,7 @@ class PPO:
         }
         n_local = data["adv"].shape[0]
         device = data["adv"].device
+        comm.assert_same(n_local, "samples per rank", device)
         params = self._trainable()
         sums = torch.zeros(6, device=device, dtype=torch.float64)  # device accumulators: no sync per step
         n_steps = 0
@@ -124,7 +125,7 @@ class PPO:
                 loss.backward()
                 with torch.no_grad():
                     # k3 estimator of KL(old‖new), unbiased and ≥ 0 (Schulman's note).
-                    kl = ((ratio - 1) - log_ratio).mean()
+                    kl = (torch.expm1(log_ratio) - log_ratio).mean()  # expm1: no float32 cancellation
                     clip_frac = ((ratio - 1).abs() > cfg.clip).float().mean()
                 kl = comm.all_reduce_gradients(params, extra=kl.reshape(1))[0]
                 grad_norm = (
@@ -209,14 +210,24 @@ class Trainer:
         return parts
 
     def save(self, path, config: dict[str, Any] | None = None):
-        """Atomic checkpoint of everything needed to continue bit for bit. Under DD-PPO call it on
-        every rank with a per-rank path if the env state matters (ranks' envs differ), or on rank 0
-        only to keep just the (identical) learner state."""
+        """Atomic checkpoint of everything needed to continue bit for bit.
+
+        Under DD-PPO the learner state (policy, optimiser, normaliser) is identical on every rank
+        but the collector and env state are not: either every rank saves to its own path (exact
+        resume) or rank 0 saves and all ranks resume with ``load(path, learner_only=True)``."""
         return save_checkpoint(path, self.parts(), iteration=self.iteration, config=config)
 
-    def load(self, path, restore_rng: bool = True) -> dict[str, Any]:
+    def load(self, path, *, learner_only: bool = False, restore_rng: bool | None = None) -> dict[str, Any]:
+        """Continue from ``path``. ``learner_only``: take policy and PPO state only, keep this
+        rank's freshly seeded collector and env (and RNGs) — for resuming every rank from rank 0's
+        file, where loading rank 0's exploration state everywhere would make all ranks identical."""
+        parts = self.parts()
+        if learner_only:
+            parts = {k: parts[k] for k in ("policy", "ppo")}
+        if restore_rng is None:
+            restore_rng = not learner_only
         # Loaded on the CPU: generator states must be CPU tensors; each part moves its own
         # tensors to its device.
-        payload = load_checkpoint(path, self.parts(), restore_rng_state=restore_rng)
+        payload = load_checkpoint(path, parts, restore_rng_state=restore_rng)
         self.iteration = payload["iteration"]
         return payload

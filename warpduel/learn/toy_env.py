@@ -64,7 +64,9 @@ class ToyReachEnv:
 
     def _stream(self):
         # On CUDA, launch on torch's current stream so kernels and torch ops stay ordered.
-        return wp.ScopedStream(wp.stream_from_torch(torch.cuda.current_stream(self.device))) if self.wp_device.is_cuda else contextlib.nullcontext()
+        if not self.wp_device.is_cuda:
+            return contextlib.nullcontext()
+        return wp.ScopedStream(wp.stream_from_torch(torch.cuda.current_stream(self.device)))
 
     def reset(self) -> torch.Tensor:
         c = self.cfg
@@ -72,7 +74,9 @@ class ToyReachEnv:
             wp.launch(
                 K.toy_reset,
                 dim=self.num_envs,
-                inputs=[c.seed, c.env_offset, c.start_range, self._pos, self._vel, self._goal, self._steps, self._episode],
+                inputs=[
+                    c.seed, c.env_offset, c.start_range, self._pos, self._vel, self._goal, self._steps, self._episode,
+                ],
                 outputs=[self._obs],
                 device=self.wp_device,
             )
