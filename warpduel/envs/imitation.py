@@ -13,7 +13,6 @@ Implements the learner's env protocol (warpduel.learn): ``reset() -> obs``,
 
 from __future__ import annotations
 
-import contextlib
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -86,15 +85,15 @@ class ImitationEnv:
         self.terminated_t = wp.to_torch(self._terminated)
         self.truncated_t = wp.to_torch(self._truncated)
         self.actions_t = wp.to_torch(w.actions)
+        if self.wp_device.is_cuda:
+            # One stream for everything: torch (the policy) runs on Warp's stream, so actions
+            # written by torch are ordered before the kernels that read them, with no syncs,
+            # and the world's CUDA graph is captured on a stream Warp owns.
+            torch.cuda.set_stream(wp.stream_to_torch(self.wp_device.stream))
 
     # ------------------------------------------------------------------ protocol
-    def _stream(self):
-        if self.wp_device.is_cuda:
-            return wp.ScopedStream(wp.stream_from_torch(torch.cuda.current_stream(self.device)))
-        return contextlib.nullcontext()
-
     def reset(self) -> torch.Tensor:
-        with self._stream(), wp.ScopedDevice(self.wp_device):
+        with wp.ScopedDevice(self.wp_device):
             self._done.fill_(True)
             self._restart(self._done)
             self._observe()
@@ -103,7 +102,7 @@ class ImitationEnv:
     def step(self, actions: torch.Tensor):
         w = self.world
         lay = w.layout
-        with self._stream(), wp.ScopedDevice(self.wp_device):
+        with wp.ScopedDevice(self.wp_device):
             self.actions_t.copy_(actions.reshape(self.actions_t.shape))
             w.step()
             wp.launch(K.advance_clock, dim=self.num_envs, inputs=[self._time, self._steps, w.sim.control_dt])
