@@ -1,0 +1,222 @@
+"""PPO pieces (GAE, buffer, update) and the Warp toy task learnt end to end on the CPU."""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+
+import pytest
+import torch
+
+from warpduel.learn import PPO, PPOConfig, RolloutBuffer, Trainer, compute_gae
+from warpduel.learn.rollout import Collector
+from warpduel.learn.toy_env import ToyConfig, ToyReachEnv
+from warpduel.policy import Policy, PolicyConfig
+
+@pytest.fixture(autouse=True, scope="module")
+def _one_torch_thread():
+    """Tiny networks: one intra-op thread is as fast, and immune to the 20× slowdowns seen when
+    another process takes a core and torch's threads wait for each other at every op."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)
+
+
+TOY_POLICY = PolicyConfig(
+    num_experts=4, body_dim=4, action_dim=2, encoder_hidden=(64, 64), expert_hidden=(64, 64), value_hidden=(64, 64)
+)
+# SPEC's PPO numbers are for 266-D humanoids and 4000 iterations; the toy needs a faster lr.
+TOY_PPO = PPOConfig(lr=3e-3, epochs=5, minibatch_size=1024, samples_per_iter=64 * 50)
+
+
+def toy_trainer(seed: int = 0, num_envs: int = 64, ppo: PPOConfig = TOY_PPO, policy_cfg: PolicyConfig = TOY_POLICY):
+    torch.manual_seed(seed)
+    env = ToyReachEnv(ToyConfig(num_envs=num_envs, seed=seed), device="cpu")
+    return Trainer(env, Policy(env.obs_dim, policy_cfg), ppo, seed=seed)
+
+
+def test_spec_defaults():
+    c = PPOConfig()
+    assert (c.gamma, c.lam, c.clip, c.lr, c.epochs) == (0.95, 0.95, 0.2, 2e-5, 20)
+    assert (c.minibatch_size, c.samples_per_iter, c.horizon) == (1000, 100_000, 900)
+    assert c.rollout_steps(num_envs=1000, world_size=4) == 25
+    assert PPOConfig.from_dict(c.to_dict()) == c
+
+
+def _gae_reference(r, v, term, trunc, fv, last, gamma, lam):
+    """Per-env, per-step scalar loop: the definition, written the slow obvious way."""
+    T, E = r.shape
+    adv = torch.zeros(T, E)
+    for e in range(E):
+        a = 0.0
+        for t in reversed(range(T)):
+            if term[t, e]:
+                nv, a_next = 0.0, 0.0
+            elif trunc[t, e]:
+                nv, a_next = fv[t, e].item(), 0.0
+            else:
+                nv = (last[e] if t == T - 1 else v[t + 1, e]).item()
+                a_next = a
+            a = r[t, e].item() + gamma * nv - v[t, e].item() + gamma * lam * a_next
+            adv[t, e] = a
+    return adv
+
+
+def test_gae_bootstraps_truncation_not_termination():
+    g = torch.Generator().manual_seed(0)
+    T, E = 12, 5
+    r, v, fv = (torch.rand(T, E, generator=g) for _ in range(3))
+    last = torch.rand(E, generator=g)
+    term = torch.rand(T, E, generator=g) < 0.15
+    trunc = (torch.rand(T, E, generator=g) < 0.15) & ~term
+    term[3, 0] = trunc[3, 0] = True  # both: termination wins
+    adv, ret = compute_gae(r, v, term, trunc, fv, last, 0.95, 0.9)
+    torch.testing.assert_close(adv, _gae_reference(r, v, term, trunc, fv, last, 0.95, 0.9))
+    torch.testing.assert_close(ret, adv + v)
+    # Hand-checked one-step cases.
+    one = torch.ones(1, 1)
+    f, t_ = torch.zeros(1, 1, dtype=torch.bool), torch.ones(1, 1, dtype=torch.bool)
+    a_term, _ = compute_gae(one, 0.5 * one, t_, f, 9 * one, 7 * torch.ones(1), 0.9, 0.9)
+    a_trunc, _ = compute_gae(one, 0.5 * one, f, t_, 9 * one, 7 * torch.ones(1), 0.9, 0.9)
+    a_cont, _ = compute_gae(one, 0.5 * one, f, f, 9 * one, 7 * torch.ones(1), 0.9, 0.9)
+    assert a_term.item() == pytest.approx(0.5)  # 1 − 0.5
+    assert a_trunc.item() == pytest.approx(1 + 0.9 * 9 - 0.5)  # V(final obs)
+    assert a_cont.item() == pytest.approx(1 + 0.9 * 7 - 0.5)  # V(next obs)
+
+
+def test_toy_env_is_zero_copy_and_auto_resets():
+    env = ToyReachEnv(ToyConfig(num_envs=8, horizon=5, seed=3))
+    obs = env.reset()
+    assert obs.data_ptr() == env._obs.ptr  # torch view of the Warp array, no copy
+    first = obs.clone()
+    for k in range(5):
+        obs, rew, term, trunc, info = env.step(torch.zeros(8, 2))
+        assert rew.dtype == torch.float32 and term.dtype == torch.bool
+        assert ((rew > 0) & (rew <= 1)).all()
+    assert trunc.all() and not term.any()  # time limit at step 5
+    assert not torch.equal(obs, info["final_obs"])  # obs is the next episode's start
+    torch.testing.assert_close(info["final_obs"][:, 4:], first[:, 4:])  # zero force: nothing moved
+    # Leaving the arena terminates.
+    env2 = ToyReachEnv(ToyConfig(num_envs=2, horizon=1000, bound=1.2, seed=3))
+    env2.reset()
+    term_seen = False
+    for _ in range(60):
+        _, rew, term, trunc, _ = env2.step(torch.tensor([[1.0, 1.0], [-1.0, -1.0]]))
+        term_seen |= bool(term.any())
+        assert not trunc.any()
+    assert term_seen
+
+
+def test_toy_env_worlds_do_not_depend_on_batching():
+    """Env k of a 2-rank layout (offset) equals env k of one process holding all envs."""
+    whole = ToyReachEnv(ToyConfig(num_envs=6, seed=4, horizon=3))
+    half = ToyReachEnv(ToyConfig(num_envs=3, seed=4, horizon=3, env_offset=3))
+    a = torch.randn(10, 6, 2, generator=torch.Generator().manual_seed(0))
+    torch.testing.assert_close(whole.reset()[3:], half.reset())
+    for t in range(10):
+        o1 = whole.step(a[t])[0].clone()
+        o2 = half.step(a[t, 3:])[0].clone()
+        torch.testing.assert_close(o1[3:], o2)
+
+
+def test_buffer_stores_the_omega_that_was_used():
+    tr = toy_trainer(num_envs=8, ppo=dataclasses.replace(TOY_PPO, samples_per_iter=8 * 60))
+    buf, pol = tr.buffer, tr.policy
+    tr.collector.collect(buf)
+    T, E = buf.steps, buf.num_envs
+    # Episodes last 50 steps (horizon) here, so step 50 starts a new episode with ω̂ = 1/N.
+    done = buf.terminated | buf.truncated
+    assert done.any()
+    starts = torch.zeros(T, E, dtype=torch.bool)
+    starts[0] = True
+    starts[1:] = done[:-1]
+    torch.testing.assert_close(buf.omega_prev[starts], torch.full_like(buf.omega_prev[starts], 0.25))
+    # Re-evaluating the stored samples reproduces their log-probs and values exactly: ratio 1.
+    ev = pol.evaluate(buf.flat(buf.obs), buf.flat(buf.omega_prev), buf.flat(buf.actions))
+    torch.testing.assert_close(ev.log_prob, buf.flat(buf.log_probs))
+    torch.testing.assert_close(ev.value, buf.flat(buf.values))
+    # ω̂_{t−1} stored at step t+1 is the ω̂_t computed at step t (within an episode).
+    cont = ~done[:-1]
+    omega_t = ev.omega_hat.reshape(E, T, -1).transpose(0, 1)
+    torch.testing.assert_close(buf.omega_prev[1:][cont], omega_t[:-1][cont])
+
+
+def test_update_options_and_frozen_decoder():
+    cfg = dataclasses.replace(TOY_PPO, epochs=2, value_clip=0.5, entropy_coef=0.01, samples_per_iter=16 * 20)
+    tr = toy_trainer(num_envs=16, ppo=cfg)
+    tr.policy.freeze_decoder()
+    dec = {k: v.clone() for k, v in tr.policy.decoder.state_dict().items()}
+    enc = {k: v.clone() for k, v in tr.policy.encoder.state_dict().items()}
+    m = tr.train_iteration()
+    assert m["minibatch_steps"] == 2.0 and m["approx_kl"] >= 0
+    assert all(torch.equal(v, tr.policy.decoder.state_dict()[k]) for k, v in dec.items())
+    assert not all(torch.equal(v, tr.policy.encoder.state_dict()[k]) for k, v in enc.items())
+    tr.policy.freeze_decoder(False)
+    tr.train_iteration()
+    assert not all(torch.equal(v, tr.policy.decoder.state_dict()[k]) for k, v in dec.items())
+    assert tr.policy.obs_norm.count.min() == 2 * 16 * 20  # two iterations of inputs merged
+
+
+@pytest.mark.parametrize("target_kl, goes", [(1e-7, "down"), (1.0, "up")])
+def test_kl_adaptive_lr(target_kl, goes):
+    cfg = dataclasses.replace(TOY_PPO, epochs=3, adaptive_lr=True, target_kl=target_kl, samples_per_iter=16 * 20)
+    tr = toy_trainer(num_envs=16, ppo=cfg)
+    m = tr.train_iteration()
+    # Epoch 1's KL is 0 (ratio 1): ×1.5; then it is far above/below target on the next two.
+    assert (m["lr"] < cfg.lr) if goes == "down" else (m["lr"] == pytest.approx(min(cfg.lr * 1.5**3, cfg.lr_max)))
+
+
+def test_toy_task_is_learnt():
+    """A fixed-seed PPO run on the Warp point mass: returns go well above doing nothing.
+
+    Reference (measured): zero-force policy ≈ 13.4 per 50-step episode, uniform-random
+    forces ≈ 11.3, untrained policy ≈ 12–14; after 40 iterations 34–38 (seeds 0–2).
+    """
+    tr = toy_trainer(seed=0)
+    t0 = time.perf_counter()
+    returns = [tr.train_iteration()["episode_return"] for _ in range(40)]
+    elapsed = time.perf_counter() - t0
+    first, last = returns[0], sum(returns[-5:]) / 5
+    print(f"toy PPO: first iteration return {first:.1f}, last 5 mean {last:.1f}, {elapsed:.1f} s")
+    assert first < 18
+    assert last > 28, returns
+    # Not asserted on time (shared machines); ≈ 8 s on one core.
+
+
+def test_emulated_ranks_minibatches_are_unions_of_rank_minibatches():
+    pol = Policy(6, TOY_POLICY)
+    cfg = dataclasses.replace(TOY_PPO, minibatch_size=8)
+    single = PPO(pol, cfg, seed=5)._minibatches(40, "cpu")
+    emulated = PPO(pol, dataclasses.replace(cfg, minibatch_size=16), seed=5, emulate_ranks=2)._minibatches(80, "cpu")
+    assert single.shape == (5, 8) and emulated.shape == (5, 16)
+    for a, b in zip(single, emulated):
+        assert torch.equal(b, torch.cat([a, a + 40]))
+    assert torch.equal(torch.sort(single.reshape(-1)).values, torch.arange(40))
+
+
+def test_buffer_cat_is_env_major_blocks():
+    b1 = RolloutBuffer(3, 2, 6, 2, 4, "cpu")
+    b2 = RolloutBuffer(3, 2, 6, 2, 4, "cpu")
+    b1.rewards.copy_(torch.arange(6.0).reshape(3, 2))
+    b2.rewards.copy_(100 + torch.arange(6.0).reshape(3, 2))
+    both = RolloutBuffer.cat([b1, b2])
+    assert torch.equal(both.flat(both.rewards), torch.cat([b1.flat(b1.rewards), b2.flat(b2.rewards)]))
+
+
+def test_collector_requires_final_obs():
+    class NoFinal:
+        num_envs, obs_dim, action_dim, body_dim, device = 2, 6, 2, 4, torch.device("cpu")
+
+        def reset(self):
+            return torch.zeros(2, 6)
+
+        def step(self, a):
+            flags = torch.zeros(2, dtype=torch.bool)
+            return torch.zeros(2, 6), torch.zeros(2), flags, flags, {}
+
+    from warpduel.errors import WarpduelError
+
+    c = Collector(NoFinal(), Policy(6, TOY_POLICY), seed=0)
+    with pytest.raises(WarpduelError, match="final_obs"):
+        c.collect(RolloutBuffer(2, 2, 6, 2, 4, "cpu"))
