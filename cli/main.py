@@ -133,6 +133,70 @@ def plot(
     console.print(f"wrote {plot_run(run_dir, output)}")
 
 
+@app.command()
+def pretrain(
+    sport: str = typer.Option("boxing", help="boxing or fencing."),
+    motion: list[Path] = typer.Option([], "--motion", help="Motion to imitate: .bvh, .amc, .npz or a directory "
+                                      "(repeatable). Default: the sport's built-in clips."),
+    mirror: bool = typer.Option(False, help="Add left/right mirrored copies of every clip."),
+    worlds: int = typer.Option(4096, help="Simulated worlds (one character each) per process."),
+    iterations: int = typer.Option(4000, help="PPO iterations (SPEC ~4000); with --resume, the new total."),
+    device: Optional[str] = typer.Option(None, help="cpu or cuda (default: the GPU when present)."),
+    run_dir: Path = typer.Option(Path("runs/pretrain"), help="Run directory (config, metrics, checkpoints)."),
+    resume: bool = typer.Option(False, help="Continue the run in --run-dir from its latest checkpoint."),
+    seed: int = typer.Option(0, help="Seed for worlds, policy and PPO (ranks use seed + rank)."),
+    config: Optional[Path] = typer.Option(None, help="TOML file with overrides ([sim], [ppo], [policy], [imitation])."),
+    set_: list[str] = typer.Option([], "--set", help="Override one setting, e.g. --set ppo.lr=1e-4."),
+) -> None:
+    """Stage 1: learn one imitation policy that tracks the motion clips (PPO; DD-PPO under torchrun).
+
+    Launch on several GPUs with: torchrun --nproc-per-node K -m warpduel.cli pretrain ...
+    """
+    import dataclasses
+
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
+    from warpduel.config import parse_overrides
+    from warpduel.pretrain import PretrainConfig, apply_overrides, config_from_toml, pretrain as run_pretrain
+
+    cfg = PretrainConfig(sport=sport, worlds=worlds, iterations=iterations, seed=seed,
+                         motion=tuple(str(m) for m in motion), mirror=mirror)
+    if config is not None:
+        cfg = config_from_toml(config, cfg)
+    cfg = apply_overrides(cfg, parse_overrides(set_), "--set")
+    if not resume:
+        cfg.resolved()  # check values before any simulation starts
+    device = _check_device(device or _default_device())
+    _limit_cpu_threads(device)
+    progress = Progress(TextColumn("[bold]pretrain[/] it {task.completed:.0f}/{task.total:.0f}"), BarColumn(),
+                        TextColumn("{task.fields[info]}"), TimeElapsedColumn(), TextColumn("ETA"),
+                        TimeRemainingColumn(), console=console)
+    with progress:
+        task = progress.add_task("pretrain", total=cfg.iterations, info="building worlds…")
+
+        def show(it: int, m: dict) -> None:
+            progress.update(task, completed=it,
+                            info=f"{m['samples_per_s']:,.0f} samples/s  reward {m['mean_reward']:.3f}  "
+                                 f"ep len {m.get('episode_length', float('nan')):.0f}")
+
+        try:
+            result = run_pretrain(cfg, run_dir, device=device, resume=resume, on_iteration=show)
+        except KeyboardInterrupt:
+            console.print(f"interrupted; the last checkpoint is in {run_dir}/checkpoints — continue with --resume")
+            raise
+    console.print(f"done: {result.iterations} iterations in {result.run_dir} "
+                  f"(decoder: {result.run_dir}/checkpoints/decoder.pt)")
+    _ = dataclasses
+
+
+def _limit_cpu_threads(device: str) -> None:
+    """Small policies on the CPU: more torch threads than cores only spin (measured 10x slower)."""
+    if device == "cpu":
+        import torch
+
+        torch.set_num_threads(1)
+
+
 class _nullcontext:
     def __enter__(self):
         return self

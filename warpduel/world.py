@@ -447,11 +447,15 @@ class DuelWorld:
         return arrays
 
     def state_dict(self) -> dict:
-        return {k: a.numpy().copy() for k, a in self._persistent_arrays().items()}
+        """Host copies as torch tensors (checkpoints load with ``weights_only=True``)."""
+        import torch
+
+        return {k: torch.from_numpy(a.numpy().copy()) for k, a in self._persistent_arrays().items()}
 
     def load_state_dict(self, state: dict) -> None:
         for k, a in self._persistent_arrays().items():
-            src = np.asarray(state[k])
+            src = state[k]
+            src = src.cpu().numpy() if hasattr(src, "cpu") else np.asarray(src)
             if src.shape != a.numpy().shape:
                 raise WarpduelError(f"saved world state {k} has shape {src.shape}, this world has {tuple(a.shape)}",
                                     hint="resume with the same --worlds and character")

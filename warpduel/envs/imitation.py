@@ -85,6 +85,8 @@ class ImitationEnv:
         self.terminated_t = wp.to_torch(self._terminated)
         self.truncated_t = wp.to_torch(self._truncated)
         self.actions_t = wp.to_torch(w.actions)
+        self._terms_sum = torch.zeros(self.terms_t.shape[1], dtype=torch.float64, device=self.device)
+        self._terms_count = 0
         if self.wp_device.is_cuda:
             # One stream for everything: torch (the policy) runs on Warp's stream, so actions
             # written by torch are ordered before the kernels that read them, with no syncs,
@@ -121,8 +123,21 @@ class ImitationEnv:
             wp.copy(self._final_obs, self._obs)  # what a truncated episode bootstraps from
             self._restart(self._done)
             self._observe()
+        self._terms_sum += self.terms_t.sum(dim=0, dtype=torch.float64)
+        self._terms_count += self.num_envs
         info = {"final_obs": self.final_obs_t, "reward_terms": self.terms_t}
         return self.obs_t, self.reward_t, self.terminated_t, self.truncated_t, info
+
+    TERM_NAMES = ("e_pose", "e_vel", "e_ee", "e_root", "e_com")
+
+    def consume_reward_terms(self) -> dict[str, float]:
+        """Mean of each reward error term since the last call (one host sync, once per iteration)."""
+        if self._terms_count == 0:
+            return {}
+        means = (self._terms_sum / self._terms_count).tolist()
+        self._terms_sum.zero_()
+        self._terms_count = 0
+        return dict(zip(self.TERM_NAMES, means))
 
     # ------------------------------------------------------------------ internals
     def _restart(self, mask: wp.array) -> None:
@@ -143,16 +158,16 @@ class ImitationEnv:
     _STATE = ("_clip", "_time", "_steps", "_history", "_obs")
 
     def state_dict(self) -> dict[str, Any]:
-        state = {name[1:]: getattr(self, name).numpy().copy() for name in self._STATE}
+        state = {name[1:]: torch.from_numpy(getattr(self, name).numpy().copy()) for name in self._STATE}
         state["world"] = self.world.state_dict()
-        state["library_seed"] = self.library.seed
-        state["library_counter"] = self.library._counter.numpy().copy()
+        state["library_seed"] = int(self.library.seed)
+        state["library_counter"] = torch.from_numpy(self.library._counter.numpy().copy())
         return state
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         for name in self._STATE:
             arr = getattr(self, name)
-            src = np.ascontiguousarray(np.asarray(state[name[1:]]))
+            src = np.ascontiguousarray(state[name[1:]].cpu().numpy())
             if src.shape != tuple(arr.shape):
                 from warpduel.errors import WarpduelError
 
@@ -161,5 +176,5 @@ class ImitationEnv:
             arr.assign(wp.array(src, dtype=arr.dtype, device=self.wp_device))
         self.world.load_state_dict(state["world"])
         self.library.seed = int(state["library_seed"])
-        self.library._counter.assign(wp.array(np.asarray(state["library_counter"]), dtype=self.library._counter.dtype,
+        self.library._counter.assign(wp.array(state["library_counter"].cpu().numpy(), dtype=self.library._counter.dtype,
                                               device=self.wp_device))

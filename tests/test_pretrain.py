@@ -1,0 +1,92 @@
+"""Pretraining end to end on CPU: CLI smoke run, exact resume, bad input."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import torch
+
+from tests.test_imitation_env import _standing_clip
+from warpduel.errors import WarpduelError
+from warpduel.learn.config import PPOConfig
+from warpduel.motion.clip import save_clips
+from warpduel.pretrain import PretrainConfig, pretrain
+
+TINY_PPO = PPOConfig(samples_per_iter=48, minibatch_size=24, epochs=2, lr=1e-3)
+
+
+@pytest.fixture(scope="module")
+def clip_file(tmp_path_factory):
+    path = tmp_path_factory.mktemp("motion") / "stand.npz"
+    save_clips(path, [_standing_clip(seconds=20.0)])
+    return path
+
+
+def _cfg(clip_file, iterations):
+    return PretrainConfig(sport="boxing", worlds=4, iterations=iterations, seed=5, motion=(str(clip_file),),
+                          checkpoint_every=1, ppo=TINY_PPO)
+
+
+def _params(run_dir):
+    ckpt = torch.load(run_dir / "checkpoints" / "latest.pt", weights_only=True)
+    return ckpt
+
+
+def test_resume_is_exact(clip_file, tmp_path):
+    torch.set_num_threads(1)
+    straight = tmp_path / "straight"
+    pretrain(_cfg(clip_file, 4), straight)
+    split = tmp_path / "split"
+    pretrain(_cfg(clip_file, 2), split)
+    pretrain(_cfg(clip_file, 4), split, resume=True)
+    a, b = _params(straight), _params(split)
+    for key, value in a["state"]["policy"].items():
+        assert torch.equal(value, b["state"]["policy"][key]), key
+    rows_a = [json.loads(x) for x in (straight / "metrics.jsonl").read_text().splitlines()]
+    rows_b = [json.loads(x) for x in (split / "metrics.jsonl").read_text().splitlines()]
+    assert [r["iteration"] for r in rows_b] == [1, 2, 3, 4]
+    for ra, rb in zip(rows_a, rows_b):
+        assert ra["mean_reward"] == rb["mean_reward"] and ra["policy_loss"] == rb["policy_loss"]
+    assert (split / "checkpoints" / "decoder.pt").is_file()
+    for key in ("e_pose", "e_vel", "expert_0", "samples_per_s", "episode_length"):
+        assert key in rows_b[-1]
+    assert np.isclose(sum(rows_b[-1][f"expert_{i}"] for i in range(8)), 1.0, atol=1e-4)
+
+
+def test_resume_needs_a_run_and_fresh_run_refuses_to_overwrite(clip_file, tmp_path):
+    with pytest.raises(WarpduelError, match="nothing to resume"):
+        pretrain(_cfg(clip_file, 1), tmp_path / "none", resume=True)
+    (tmp_path / "full").mkdir()
+    (tmp_path / "full" / "something").write_text("x")
+    with pytest.raises(WarpduelError, match="already holds a run"):
+        pretrain(_cfg(clip_file, 1), tmp_path / "full")
+
+
+def _cli(*args):
+    return subprocess.run([sys.executable, "-m", "warpduel.cli", *args], capture_output=True, text=True, timeout=600)
+
+
+def test_cli_smoke_run_two_iterations_four_worlds(clip_file, tmp_path):
+    run = tmp_path / "run"
+    res = _cli("pretrain", "--worlds", "4", "--iterations", "2", "--device", "cpu", "--run-dir", str(run),
+               "--motion", str(clip_file), "--set", "ppo.samples_per_iter=48", "--set", "ppo.minibatch_size=24",
+               "--set", "ppo.epochs=1")
+    assert res.returncode == 0, res.stderr
+    assert "config.toml" in {p.name for p in run.iterdir()}
+    assert len((run / "metrics.jsonl").read_text().splitlines()) == 2
+    res = _cli("plot", str(run), "-o", str(tmp_path / "curves.png"))
+    assert res.returncode == 0 and (tmp_path / "curves.png").stat().st_size > 1000
+
+
+def test_cli_bad_values_fail_before_simulating(tmp_path):
+    res = _cli("pretrain", "--set", "ppo.gamma=2", "--run-dir", str(tmp_path / "r"))
+    assert res.returncode == 2 and "gamma" in res.stderr and "Traceback" not in res.stderr
+    res = _cli("pretrain", "--motion", str(tmp_path / "missing.bvh"), "--worlds", "2", "--device", "cpu",
+               "--run-dir", str(tmp_path / "r2"))
+    assert res.returncode == 2 and "missing.bvh" in res.stderr and "Traceback" not in res.stderr
+    _ = dataclasses

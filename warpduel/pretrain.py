@@ -1,0 +1,185 @@
+"""Stage 1: imitation pretraining (one policy tracks the motion library with PPO / DD-PPO).
+
+A run directory holds the resolved ``config.toml``, ``metrics.jsonl``, TensorBoard events and
+``checkpoints/`` (``latest.pt`` plus every ``checkpoint_every`` iterations, and ``decoder.pt``, the
+motor decoder alone, which transfer loads). ``resume`` continues from ``latest.pt`` exactly.
+Under torchrun each rank simulates its own worlds (seeded seed + rank) and writes its own
+``latest.rank{r}.pt``, so every rank resumes its exact exploration state; rank 0 logs.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import torch
+
+from warpduel.config import SimConfig, replace_from_mapping, sport_config
+from warpduel.envs.imitation import ImitationConfig, ImitationEnv
+from warpduel.errors import WarpduelError
+from warpduel.learn.config import PPOConfig
+from warpduel.learn.rundir import RunDir, config_to_dict
+from warpduel.policy import Policy, PolicyConfig
+
+
+@dataclass(frozen=True)
+class PretrainConfig:
+    sport: str = "boxing"
+    worlds: int = 4096  # per rank
+    iterations: int = 4000
+    seed: int = 0
+    motion: tuple[str, ...] = ()  # files, directories or .npz; empty = the sport's built-in clips
+    mirror: bool = False
+    checkpoint_every: int = 50
+    sim: SimConfig = field(default_factory=SimConfig)
+    imitation: ImitationConfig = field(default_factory=ImitationConfig)
+    ppo: PPOConfig = field(default_factory=PPOConfig)
+    policy: PolicyConfig | None = None  # None: PolicyConfig.for_sport(sport)
+
+    def resolved(self) -> PretrainConfig:
+        cfg = self if self.policy is not None else dataclasses.replace(self, policy=PolicyConfig.for_sport(self.sport))
+        cfg.validate()
+        return cfg
+
+    def validate(self) -> None:
+        sport_config(self.sport)
+        if self.worlds < 1 or self.iterations < 0 or self.checkpoint_every < 1:
+            raise WarpduelError("worlds and checkpoint_every must be positive, iterations non-negative")
+        self.sim.validate()
+        self.ppo.validate()
+
+
+def config_from_toml(path: Path, base: PretrainConfig = PretrainConfig()) -> PretrainConfig:
+    try:
+        data = tomllib.loads(Path(path).read_text())
+    except FileNotFoundError:
+        raise WarpduelError(f"{path}: config file not found") from None
+    except tomllib.TOMLDecodeError as e:
+        raise WarpduelError(f"{path}: not valid TOML ({e})") from None
+    return apply_overrides(base, data, str(path))
+
+
+def apply_overrides(cfg: PretrainConfig, data: dict, where: str) -> PretrainConfig:
+    data = dict(data)
+    policy = data.pop("policy", None)
+    if "motion" in data and isinstance(data["motion"], list):
+        data["motion"] = tuple(data["motion"])
+    imitation = data.pop("imitation", None)
+    cfg = replace_from_mapping(cfg, data, where)
+    if imitation is not None:
+        reward = imitation.pop("reward", None) if isinstance(imitation, dict) else None
+        imit = replace_from_mapping(cfg.imitation, imitation, f"{where}.imitation")
+        if reward is not None:
+            if "end_effectors" in reward:
+                reward["end_effectors"] = tuple(reward["end_effectors"])
+            if "joint_weights" in reward:
+                reward["joint_weights"] = tuple(tuple(x) for x in reward["joint_weights"])
+            imit = dataclasses.replace(imit, reward=replace_from_mapping(imit.reward, reward,
+                                                                         f"{where}.imitation.reward"))
+        cfg = dataclasses.replace(cfg, imitation=imit)
+    if policy is not None:
+        base = cfg.policy or PolicyConfig.for_sport(cfg.sport)
+        for k in ("encoder_hidden", "expert_hidden", "value_hidden"):
+            if k in policy:
+                policy[k] = tuple(policy[k])
+        cfg = dataclasses.replace(cfg, policy=replace_from_mapping(base, policy, f"{where}.policy"))
+    return cfg
+
+
+def load_motion(cfg: PretrainConfig):
+    """The clips to imitate: user motion (retargeted), or the sport's built-in clips."""
+    if cfg.motion:
+        from warpduel.motion.sources import load_clip_sources
+
+        clips = load_clip_sources([Path(p) for p in cfg.motion], mirror=cfg.mirror)
+    else:
+        from warpduel.motion.builtin import builtin_clips
+
+        clips = builtin_clips(cfg.sport)
+        if cfg.mirror:
+            from warpduel.motion.mirror import with_mirrors
+
+            clips = with_mirrors(clips)
+    if not clips:
+        raise WarpduelError("no motion clips to imitate", hint="pass --motion FILE|DIR|NPZ")
+    return clips
+
+
+@dataclass
+class PretrainResult:
+    run_dir: Path
+    iterations: int
+    last_metrics: dict
+
+
+def _checkpoint_names(rank: int, world_size: int) -> str:
+    return "latest.pt" if world_size == 1 else f"latest.rank{rank}.pt"
+
+
+def pretrain(cfg: PretrainConfig, run_dir: str | Path, *, device: str = "cpu", resume: bool = False,
+             on_iteration: Callable[[int, dict], None] | None = None) -> PretrainResult:
+    from warpduel.learn.distributed import Communicator, init_distributed, rank_seed, seed_everything
+    from warpduel.learn.ppo import Trainer
+
+    ctx = init_distributed(device=device)
+    comm = Communicator()
+    run_path = Path(run_dir)
+    if resume:
+        if not (run_path / "config.toml").is_file():
+            raise WarpduelError(f"{run_path}: nothing to resume (no config.toml)", hint="drop --resume to start a new run")
+        saved = config_from_toml(run_path / "config.toml")
+        # a resumed run keeps every saved setting; only the iteration budget may grow
+        cfg = dataclasses.replace(saved, iterations=cfg.iterations)
+    cfg = cfg.resolved()
+    run = RunDir(run_path, resume=resume, tensorboard=ctx.rank == 0) if ctx.rank == 0 else None
+    comm.barrier()
+    seed_everything(rank_seed(cfg.seed, ctx.rank))
+    clips = load_motion(cfg)
+    env = ImitationEnv(clips, cfg.sport, num_envs=cfg.worlds, device=str(ctx.device), seed=rank_seed(cfg.seed, ctx.rank),
+                       sim=cfg.sim, config=cfg.imitation)
+    policy_cfg = dataclasses.replace(cfg.policy, body_dim=env.body_dim, action_dim=env.action_dim)
+    policy = Policy(env.obs_dim, policy_cfg).to(env.device)
+    trainer = Trainer(env, policy, cfg.ppo, seed=cfg.seed, comm=comm)
+    ckpt_dir = run_path / "checkpoints"
+    latest = ckpt_dir / _checkpoint_names(ctx.rank, ctx.world_size)
+    if resume:
+        if not latest.is_file():
+            raise WarpduelError(f"{latest}: no checkpoint to resume from")
+        trainer.load(latest)
+        if run is not None:
+            run.truncate_metrics(trainer.iteration)
+    elif run is not None:
+        run.write_config(cfg)
+    samples_per_iter = trainer.buffer.steps * env.num_envs * ctx.world_size
+    metrics: dict = {}
+    try:
+        while trainer.iteration < cfg.iterations:
+            t0 = time.perf_counter()
+            metrics = trainer.train_iteration()
+            if env.device.type == "cuda":
+                torch.cuda.synchronize(env.device)
+            elapsed = time.perf_counter() - t0
+            metrics.update(env.consume_reward_terms())
+            usage = trainer.buffer.omega_prev.mean(dim=(0, 1))
+            comm.all_reduce_mean_(usage)
+            metrics.update({f"expert_{i}": float(u) for i, u in enumerate(usage)})
+            metrics["samples"] = float(trainer.iteration * samples_per_iter)
+            metrics["samples_per_s"] = samples_per_iter / elapsed
+            metrics["mean_reward"] = metrics.get("reward_mean", float("nan"))
+            if trainer.iteration % cfg.checkpoint_every == 0 or trainer.iteration == cfg.iterations:
+                trainer.save(latest, config=config_to_dict(cfg))
+                if ctx.rank == 0:
+                    trainer.save(ckpt_dir / f"iter_{trainer.iteration:06d}.pt", config=config_to_dict(cfg))
+                    policy.save_decoder(ckpt_dir / "decoder.pt")
+            if run is not None:
+                run.log(trainer.iteration, metrics)
+            if on_iteration is not None and ctx.rank == 0:
+                on_iteration(trainer.iteration, metrics)
+    finally:
+        if run is not None:
+            run.close()
+    return PretrainResult(run_path, trainer.iteration, metrics)
