@@ -1,3 +1,5 @@
 import warp as wp
 
-wp.config.quiet = True  # no per-module compile chatter in user-facing output
+# no per-module compile chatter in user-facing output (Warp 1.19 logs module loads at INFO)
+wp.config.quiet = True
+wp.config.log_level = wp.LOG_WARNING

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 import warp as wp
 
-wp.config.quiet = True  # no per-module compile chatter in CLI output
+import warpduel.kernels  # noqa: E402,F401  (sets Warp to log warnings only)
 
 from warpduel.character import CharacterInfo, inspect_character
 from warpduel.config import SimConfig, SportConfig, WorldConfig
