@@ -1,0 +1,56 @@
+"""Transfer schedule: switch points, and a frozen decoder really is untouched by PPO updates."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+
+from warpduel.errors import WarpduelError
+from warpduel.learn.config import PPOConfig
+from warpduel.learn.ppo import Trainer
+from warpduel.learn.schedule import TransferSchedule
+from warpduel.learn.toy_env import ToyConfig, ToyReachEnv
+from warpduel.policy import Policy, PolicyConfig
+
+
+def test_alternating_switch_points():
+    s = TransferSchedule("alternating", enc_only_iters=3, alternate_every=2)
+    assert [s.phase(i) for i in range(10)] == ["enc-only"] * 3 + ["e2e", "e2e", "enc-only", "enc-only",
+                                                                   "e2e", "e2e", "enc-only"]
+    assert TransferSchedule().phase(299) == "enc-only" and TransferSchedule().phase(300) == "e2e"
+    assert TransferSchedule().phase(350) == "enc-only" and TransferSchedule().phase(400) == "e2e"
+    assert {TransferSchedule("e2e").phase(i) for i in range(5)} == {"e2e"}
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"mode": "sometimes"}, "unknown schedule"),
+    ({"enc_only_iters": -1}, "enc-only-iters"),
+    ({"alternate_every": 0}, "alternate-every"),
+    ({"mode": "e2e", "enc_only_iters": 10}, "only apply to --schedule alternating"),
+])
+def test_inconsistent_values(kwargs, match):
+    with pytest.raises(WarpduelError, match=match):
+        TransferSchedule(**kwargs).validate()
+
+
+def _decoder(policy):
+    return [p.detach().clone() for p in policy.decoder.parameters()]
+
+
+def test_decoder_frozen_in_enc_only_and_trained_in_e2e():
+    torch.manual_seed(0)
+    env = ToyReachEnv(ToyConfig(num_envs=16, seed=0))
+    policy = Policy(env.obs_dim, PolicyConfig(num_experts=2, body_dim=env.body_dim, action_dim=env.action_dim,
+                                              encoder_hidden=(16,), expert_hidden=(16,), value_hidden=(16,)))
+    trainer = Trainer(env, policy, PPOConfig(samples_per_iter=256, minibatch_size=128, epochs=2, lr=1e-2), seed=0)
+    schedule = TransferSchedule("alternating", enc_only_iters=2, alternate_every=1)
+    encoder_before = [p.detach().clone() for p in policy.encoder.parameters()]
+    phases = []
+    for it in range(4):
+        before = _decoder(policy)
+        phases.append(schedule.apply(policy, it))
+        trainer.train_iteration()
+        same = all(torch.equal(a, b) for a, b in zip(before, _decoder(policy)))
+        assert same == (phases[-1] == "enc-only"), (it, phases[-1])
+    assert phases == ["enc-only", "enc-only", "e2e", "enc-only"]
+    assert not all(torch.equal(a, b) for a, b in zip(encoder_before, policy.encoder.parameters()))

@@ -1,0 +1,44 @@
+"""Transfer schedule (SPEC): Enc-only (decoder frozen) for the first K iterations, then alternate
+every M iterations between Enc-Dec-e2e and Enc-only. ``enc-only`` and ``e2e`` are the two
+constant schedules of the paper's comparison."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from warpduel.errors import WarpduelError
+
+MODES = ("enc-only", "e2e", "alternating")
+
+
+@dataclass(frozen=True)
+class TransferSchedule:
+    mode: str = "alternating"
+    enc_only_iters: int = 300
+    alternate_every: int = 50
+
+    def validate(self) -> None:
+        if self.mode not in MODES:
+            raise WarpduelError(f"unknown schedule {self.mode!r}", hint=f"choose one of {', '.join(MODES)}")
+        if self.enc_only_iters < 0:
+            raise WarpduelError(f"--enc-only-iters must be ≥ 0, got {self.enc_only_iters}")
+        if self.alternate_every < 1:
+            raise WarpduelError(f"--alternate-every must be ≥ 1, got {self.alternate_every}")
+        if self.mode != "alternating" and (self.enc_only_iters, self.alternate_every) != (300, 50):
+            raise WarpduelError(f"--enc-only-iters/--alternate-every only apply to --schedule alternating, "
+                                f"not {self.mode!r}", hint="drop them or use --schedule alternating")
+
+    def phase(self, iteration: int) -> str:
+        """The phase of (0-based) ``iteration``: "enc-only" or "e2e"."""
+        if self.mode != "alternating":
+            return self.mode
+        if iteration < self.enc_only_iters:
+            return "enc-only"
+        block = (iteration - self.enc_only_iters) // self.alternate_every
+        return "e2e" if block % 2 == 0 else "enc-only"
+
+    def apply(self, policy, iteration: int) -> str:
+        """Freeze or unfreeze ``policy``'s motor decoder for ``iteration``; returns the phase."""
+        phase = self.phase(iteration)
+        policy.freeze_decoder(phase == "enc-only")
+        return phase
