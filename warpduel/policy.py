@@ -262,11 +262,13 @@ class Policy(nn.Module):
     def decoder_frozen(self) -> bool:
         return not any(p.requires_grad for p in self.decoder.parameters())
 
-    def save_decoder(self, path: str | os.PathLike) -> Path:
-        """Write the motor decoder and the body-state normaliser statistics it was trained with."""
+    def save_decoder(self, path: str | os.PathLike, meta: dict[str, Any] | None = None) -> Path:
+        """Write the motor decoder and the body-state normaliser statistics it was trained with.
+        ``meta`` (e.g. sport, iteration) travels along so transfer can check what it loads."""
         b = self.cfg.body_dim
         payload = {
             "format": DECODER_FORMAT,
+            "meta": dict(meta or {}),
             "decoder": self.decoder.describe(),
             "state_dict": {k: v.detach().cpu() for k, v in self.decoder.state_dict().items()},
             "body_norm": {

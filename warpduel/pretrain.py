@@ -174,7 +174,8 @@ def pretrain(cfg: PretrainConfig, run_dir: str | Path, *, device: str = "cpu", r
                 trainer.save(latest, config=config_to_dict(cfg))
                 if ctx.rank == 0:
                     trainer.save(ckpt_dir / f"iter_{trainer.iteration:06d}.pt", config=config_to_dict(cfg))
-                    policy.save_decoder(ckpt_dir / "decoder.pt")
+                    policy.save_decoder(ckpt_dir / "decoder.pt",
+                                        meta={"sport": cfg.sport, "iteration": trainer.iteration})
             if run is not None:
                 run.log(trainer.iteration, metrics)
             if on_iteration is not None and ctx.rank == 0:

@@ -179,48 +179,65 @@ class Collector:
     def collect(self, buf: RolloutBuffer) -> RolloutStats:
         """Fill ``buf`` with T steps. Observation moments of the inputs seen are accumulated in
         ``self.moments`` (merge them into the normaliser after the PPO update, see ``PPO.update``)."""
-        policy, env = self.policy, self.env
-        zero = torch.zeros((), device=self.device)
-        reward_sum, episodes, ret_sum, len_sum, n_term, n_trunc = (zero.clone() for _ in range(6))
+        self.begin(buf)
         for t in range(buf.steps):
-            obs = self.obs
-            out = policy.act(obs, self.omega, generator=self.generator)
-            buf.obs[t].copy_(obs)
-            buf.omega_prev[t].copy_(self.omega)
-            buf.actions[t].copy_(out.actions)
-            buf.log_probs[t].copy_(out.log_prob)
-            buf.values[t].copy_(out.value)
-            self.moments = self.moments.merge(Moments.of_batch(obs))
-
-            next_obs, reward, terminated, truncated, info = env.step(out.actions)
+            actions = self.act(t)
+            next_obs, reward, terminated, truncated, info = self.env.step(actions)
             if "final_obs" not in info:
                 raise WarpduelError("env.step must return info['final_obs'] (observation before auto-reset)")
-            with torch.no_grad():
-                # Computed for every env (no host sync to pick the truncated ones); GAE reads it
-                # only where truncated.
-                buf.final_values[t].copy_(policy.value(info["final_obs"]))
-            buf.rewards[t].copy_(reward)
-            buf.terminated[t].copy_(terminated)
-            buf.truncated[t].copy_(truncated)
+            self.record(t, next_obs, reward, terminated, truncated, info["final_obs"])
+        return self.finish()
 
-            done = terminated | truncated
-            done_f = done.to(torch.float32)
-            self.ep_return += reward
-            self.ep_length += 1.0
-            reward_sum += reward.sum()
-            episodes += done_f.sum()
-            ret_sum += (self.ep_return * done_f).sum()
-            len_sum += (self.ep_length * done_f).sum()
-            n_term += terminated.sum()
-            n_trunc += (truncated & ~terminated).sum()
-            self.ep_return *= 1.0 - done_f
-            self.ep_length *= 1.0 - done_f
-            self.omega = policy.reset_state(out.omega_hat, done)
-            self.obs = next_obs
+    # The three steps of ``collect`` are public so that a two-player trainer can interleave two
+    # collectors (one per seat) around a single env step.
+    def begin(self, buf: RolloutBuffer) -> None:
+        zero = torch.zeros((), device=self.device)
+        self._buf = buf
+        self._sums = [zero.clone() for _ in range(6)]
+
+    def act(self, t: int) -> torch.Tensor:
+        buf, obs = self._buf, self.obs
+        out = self.policy.act(obs, self.omega, generator=self.generator)
+        buf.obs[t].copy_(obs)
+        buf.omega_prev[t].copy_(self.omega)
+        buf.actions[t].copy_(out.actions)
+        buf.log_probs[t].copy_(out.log_prob)
+        buf.values[t].copy_(out.value)
+        self.moments = self.moments.merge(Moments.of_batch(obs))
+        self._omega_hat = out.omega_hat
+        return out.actions
+
+    def record(self, t: int, next_obs, reward, terminated, truncated, final_obs) -> None:
+        buf = self._buf
         with torch.no_grad():
-            buf.last_values.copy_(policy.value(self.obs))
+            # Computed for every env (no host sync to pick the truncated ones); GAE reads it
+            # only where truncated.
+            buf.final_values[t].copy_(self.policy.value(final_obs))
+        buf.rewards[t].copy_(reward)
+        buf.terminated[t].copy_(terminated)
+        buf.truncated[t].copy_(truncated)
+        reward_sum, episodes, ret_sum, len_sum, n_term, n_trunc = self._sums
+        done = terminated | truncated
+        done_f = done.to(torch.float32)
+        self.ep_return += reward
+        self.ep_length += 1.0
+        reward_sum += reward.sum()
+        episodes += done_f.sum()
+        ret_sum += (self.ep_return * done_f).sum()
+        len_sum += (self.ep_length * done_f).sum()
+        n_term += terminated.sum()
+        n_trunc += (truncated & ~terminated).sum()
+        self.ep_return *= 1.0 - done_f
+        self.ep_length *= 1.0 - done_f
+        self.omega = self.policy.reset_state(self._omega_hat, done)
+        self.obs = next_obs
+
+    def finish(self) -> RolloutStats:
+        buf = self._buf
+        with torch.no_grad():
+            buf.last_values.copy_(self.policy.value(self.obs))
         steps = buf.steps * buf.num_envs
-        return RolloutStats(reward_sum, steps, episodes, ret_sum, len_sum, n_term, n_trunc)
+        return RolloutStats(self._sums[0], steps, *self._sums[1:])
 
     def take_moments(self) -> Moments:
         m, self.moments = self.moments, Moments.zeros(self.env.obs_dim, self.device)

@@ -1,0 +1,121 @@
+"""Two-player self-play PPO: both players learn at the same time from their own experience.
+
+A two-player env steps ``actions (E, 2, A)`` and returns ``obs (E, 2, D)``, ``reward (E, 2)``,
+``terminated (E,)``, ``truncated (E,)`` and ``info["final_obs"] (E, 2, D)``. Each *seat* is a
+standard :class:`~warpduel.learn.rollout.Collector` over a view of that env:
+
+* separate policies (default): two seats, red = player 0 and blue = player 1, E rows each, each
+  with its own buffer and PPO (its own optimiser and normaliser);
+* ``shared``: one seat over all 2E player rows (row e·2 + p), one policy learning from both sides.
+
+Per iteration the schedule freezes or unfreezes each policy's motor decoder (Enc-only / e2e).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import torch
+
+from warpduel.learn.checkpoint import load_checkpoint, save_checkpoint
+from warpduel.learn.config import PPOConfig
+from warpduel.learn.distributed import Communicator, rank_seed
+from warpduel.learn.ppo import PPO
+from warpduel.learn.rollout import Collector, RolloutBuffer, summarize
+from warpduel.learn.schedule import TransferSchedule
+
+SEAT_NAMES = ("red", "blue")
+
+
+class _SeatView:
+    """What a Collector needs of an env (sizes, device, first observation) for one seat."""
+
+    def __init__(self, env, obs0: torch.Tensor, rows: slice | None):
+        self.rows = rows  # player index (separate) or None (shared: all player rows)
+        self.num_envs = env.num_envs if rows is not None else 2 * env.num_envs
+        self.obs_dim, self.action_dim, self.body_dim, self.device = env.obs_dim, env.action_dim, env.body_dim, env.device
+        self._obs0 = self.pick(obs0)
+
+    def pick(self, x: torch.Tensor) -> torch.Tensor:
+        """This seat's rows of an (E, 2, ...) tensor."""
+        if self.rows is None:
+            return x.reshape(-1, *x.shape[2:])
+        return x[:, self.rows]
+
+    def pick_flags(self, flags: torch.Tensor) -> torch.Tensor:
+        """Per-world flags (E,) → this seat's rows."""
+        return flags if self.rows is not None else flags.repeat_interleave(2)
+
+    def reset(self) -> torch.Tensor:
+        return self._obs0
+
+
+class SelfPlayTrainer:
+    def __init__(self, env, policies: list, cfg: PPOConfig = PPOConfig(), schedule: TransferSchedule = TransferSchedule(),
+                 *, seed: int = 0, comm: Communicator | None = None):
+        if len(policies) not in (1, 2):
+            raise ValueError("one shared policy or one per player")
+        self.comm = comm or Communicator()
+        self.env, self.cfg, self.schedule = env, cfg, schedule
+        self.policies = policies
+        self.shared = len(policies) == 1
+        obs0 = env.reset()
+        self.seats = [_SeatView(env, obs0, None)] if self.shared else [_SeatView(env, obs0, p) for p in (0, 1)]
+        self.buffers, self.collectors, self.ppos = [], [], []
+        for i, (seat, policy) in enumerate(zip(self.seats, policies)):
+            self.comm.broadcast_module_(policy)
+            steps = cfg.rollout_steps(env.num_envs, self.comm.world_size)
+            self.buffers.append(RolloutBuffer(steps, seat.num_envs, env.obs_dim, env.action_dim,
+                                              policy.cfg.num_experts, torch.device(env.device)))
+            self.collectors.append(Collector(seat, policy, seed=rank_seed(seed + 1000 * i, self.comm.rank)))
+            self.ppos.append(PPO(policy, cfg, self.comm, seed=seed + 1000 * i))
+        self.iteration = 0
+
+    @property
+    def steps(self) -> int:
+        return self.buffers[0].steps
+
+    def names(self) -> tuple[str, ...]:
+        return ("shared",) if self.shared else SEAT_NAMES
+
+    def train_iteration(self) -> dict[str, float]:
+        phases = [self.schedule.apply(p, self.iteration) for p in self.policies]
+        for c, buf in zip(self.collectors, self.buffers):
+            c.begin(buf)
+        for t in range(self.steps):
+            acts = [c.act(t) for c in self.collectors]
+            actions = acts[0].reshape(-1, 2, acts[0].shape[-1]) if self.shared else torch.stack(acts, dim=1)
+            obs, reward, terminated, truncated, info = self.env.step(actions)
+            for seat, c in zip(self.seats, self.collectors):
+                c.record(t, seat.pick(obs), seat.pick(reward), seat.pick_flags(terminated),
+                         seat.pick_flags(truncated), seat.pick(info["final_obs"]))
+        metrics: dict[str, float] = {}
+        for name, c, buf, ppo, phase in zip(self.names(), self.collectors, self.buffers, self.ppos, phases):
+            stats = c.finish()
+            seat_metrics = ppo.update(buf, c.take_moments())
+            seat_metrics.update(summarize(self.comm.reduce_metrics({}, sums=stats.as_sums())))
+            usage = buf.omega_prev.mean(dim=(0, 1))
+            self.comm.all_reduce_mean_(usage)
+            seat_metrics.update({f"expert_{i}": float(u) for i, u in enumerate(usage)})
+            seat_metrics["decoder_frozen"] = float(phase == "enc-only")
+            metrics.update({f"{name}/{k}": v for k, v in seat_metrics.items()})
+        self.iteration += 1
+        metrics["iteration"] = float(self.iteration)
+        return metrics
+
+    # ------------------------------------------------------------------ checkpoints
+    def parts(self) -> dict[str, Any]:
+        parts: dict[str, Any] = {}
+        for name, policy, ppo, c in zip(self.names(), self.policies, self.ppos, self.collectors):
+            parts.update({f"policy_{name}": policy, f"ppo_{name}": ppo, f"collector_{name}": c})
+        if hasattr(self.env, "state_dict") and hasattr(self.env, "load_state_dict"):
+            parts["env"] = self.env
+        return parts
+
+    def save(self, path, config: dict[str, Any] | None = None):
+        return save_checkpoint(path, self.parts(), iteration=self.iteration, config=config)
+
+    def load(self, path) -> dict[str, Any]:
+        payload = load_checkpoint(path, self.parts(), restore_rng_state=True)
+        self.iteration = payload["iteration"]
+        return payload
