@@ -52,14 +52,21 @@ def _parse_worlds(text: str) -> list[int]:
     return values
 
 
-def _default_device() -> str:
+def _warp():
+    """Warp, configured by warpduel.kernels to log warnings only (no start-up banner)."""
+    import warpduel.kernels  # noqa: F401
     import warp as wp
 
+    return wp
+
+
+def _default_device() -> str:
+    wp = _warp()
     return "cuda:0" if wp.is_cuda_available() else "cpu"
 
 
 def _check_device(device: str) -> str:
-    import warp as wp
+    wp = _warp()
 
     try:
         return str(wp.get_device(device))
@@ -187,6 +194,59 @@ def pretrain(
     console.print(f"done: {result.iterations} iterations in {result.run_dir} "
                   f"(decoder: {result.run_dir}/checkpoints/decoder.pt)")
     _ = dataclasses
+
+
+@app.command()
+def transfer(
+    sport: str = typer.Option("boxing", help="boxing or fencing."),
+    source: Optional[Path] = typer.Option(None, "--from", help="The pretrain run (directory, checkpoint or decoder.pt)."),
+    worlds: int = typer.Option(4096, help="Simulated bouts (two players each) per process."),
+    iterations: int = typer.Option(2000, help="PPO iterations; with --resume, the new total."),
+    device: Optional[str] = typer.Option(None, help="cpu or cuda (default: the GPU when present)."),
+    run_dir: Path = typer.Option(Path("runs/transfer"), help="Run directory (config, metrics, checkpoints)."),
+    resume: bool = typer.Option(False, help="Continue the run in --run-dir from its latest checkpoint."),
+    schedule: str = typer.Option("alternating", help="enc-only, e2e or alternating (SPEC)."),
+    enc_only_iters: int = typer.Option(300, help="Alternating: decoder frozen for this many iterations first."),
+    alternate_every: int = typer.Option(50, help="Alternating: then switch e2e/enc-only every this many iterations."),
+    shared_policy: bool = typer.Option(False, help="One policy for both players instead of one each."),
+    seed: int = typer.Option(0, help="Seed for worlds, policies and PPO."),
+    config: Optional[Path] = typer.Option(None, help="TOML file with overrides ([sim], [ppo], [schedule])."),
+    set_: list[str] = typer.Option([], "--set", help="Override one setting, e.g. --set ppo.lr=1e-4."),
+) -> None:
+    """Stage 2: reuse the imitation motor decoder; train a task encoder per player by self-play."""
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
+    from warpduel.config import parse_overrides, replace_from_mapping
+    from warpduel.learn.schedule import TransferSchedule
+    from warpduel.transfer import TransferConfig, config_from_toml, transfer as run_transfer
+
+    cfg = TransferConfig(sport=sport, source=str(source or ""), worlds=worlds, iterations=iterations, seed=seed,
+                         shared_policy=shared_policy,
+                         schedule=TransferSchedule(schedule, enc_only_iters, alternate_every))
+    if config is not None:
+        cfg = config_from_toml(config, cfg)
+    cfg = replace_from_mapping(cfg, parse_overrides(set_), "--set")
+    if not resume:
+        cfg.validate()
+    device = _check_device(device or _default_device())
+    _limit_cpu_threads(device)
+    progress = Progress(TextColumn("[bold]transfer[/] it {task.completed:.0f}/{task.total:.0f}"), BarColumn(),
+                        TextColumn("{task.fields[info]}"), TimeElapsedColumn(), TextColumn("ETA"),
+                        TimeRemainingColumn(), console=console)
+    with progress:
+        task = progress.add_task("transfer", total=cfg.iterations, info="building worlds…")
+
+        def show(it: int, m: dict) -> None:
+            first = "shared" if cfg.shared_policy else "red"
+            progress.update(task, completed=it, info=f"{m['samples_per_s']:,.0f} samples/s  "
+                                                     f"{first} reward {m.get(first + '/reward_mean', float('nan')):.3f}")
+
+        try:
+            result = run_transfer(cfg, run_dir, device=device, resume=resume, on_iteration=show)
+        except KeyboardInterrupt:
+            console.print(f"interrupted; the last checkpoint is in {run_dir}/checkpoints — continue with --resume")
+            raise
+    console.print(f"done: {result.iterations} iterations in {result.run_dir}")
 
 
 def _limit_cpu_threads(device: str) -> None:

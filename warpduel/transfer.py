@@ -1,0 +1,180 @@
+"""Stage 2: transfer. Keep the imitation policy's motor decoder, give each player a new task
+encoder sized for the sport's observation, and train both by two-player self-play PPO under
+the Enc-only / e2e / alternating schedule. Run directories and checkpoints as in pretraining.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import torch
+
+from warpduel.config import SimConfig, replace_from_mapping, sport_config
+from warpduel.errors import WarpduelError
+from warpduel.learn.checkpoint import atomic_torch_save
+from warpduel.learn.config import PPOConfig
+from warpduel.learn.rundir import RunDir, config_to_dict
+from warpduel.learn.schedule import TransferSchedule
+from warpduel.policy import DECODER_FORMAT, Policy, PolicyConfig
+
+
+@dataclass(frozen=True)
+class TransferConfig:
+    sport: str = "boxing"
+    source: str = ""  # imitation run dir, checkpoint or decoder.pt (--from)
+    worlds: int = 4096
+    iterations: int = 2000
+    seed: int = 0
+    shared_policy: bool = False
+    checkpoint_every: int = 50
+    schedule: TransferSchedule = field(default_factory=TransferSchedule)
+    sim: SimConfig = field(default_factory=SimConfig)
+    ppo: PPOConfig = field(default_factory=PPOConfig)
+
+    def validate(self) -> None:
+        sport_config(self.sport)
+        if not self.source:
+            raise WarpduelError("transfer needs the imitation policy to start from",
+                                hint="pass --from RUN_DIR (or its checkpoints/decoder.pt)")
+        if self.worlds < 1 or self.iterations < 0 or self.checkpoint_every < 1:
+            raise WarpduelError("worlds and checkpoint_every must be positive, iterations non-negative")
+        self.schedule.validate()
+        self.sim.validate()
+        self.ppo.validate()
+
+
+def resolve_decoder(source: str | Path) -> Path:
+    """``--from`` may name a pretraining run directory, one of its checkpoints, or decoder.pt."""
+    p = Path(source)
+    if p.is_dir():
+        p = p / "checkpoints" / "decoder.pt"
+    elif p.is_file() and p.name != "decoder.pt" and (p.parent / "decoder.pt").is_file():
+        p = p.parent / "decoder.pt"
+    if not p.is_file():
+        raise WarpduelError(f"{source}: no imitation decoder found", hint="point --from at a pretrain run directory")
+    return p
+
+
+def read_decoder(path: Path) -> dict:
+    try:
+        payload = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as e:
+        raise WarpduelError(f"{path}: not a warpduel decoder file ({type(e).__name__})") from None
+    if not isinstance(payload, dict) or payload.get("format") != DECODER_FORMAT:
+        raise WarpduelError(f"{path}: not a warpduel decoder file", hint="use the decoder.pt a pretrain run wrote")
+    return payload
+
+
+def check_decoder(sport: str, decoder_path: Path, decoder: dict) -> None:
+    """The decoder must come from this sport's imitation policy and fit its character."""
+    from warpduel.character import inspect_character
+    from warpduel.kernels.body_state import body_state_dim
+
+    meta = decoder.get("meta", {})
+    if meta.get("sport") not in (None, sport):
+        raise WarpduelError(f"{decoder_path}: an imitation policy for {meta['sport']}, not {sport}",
+                            hint=f"pretrain with --sport {sport} first")
+    info = inspect_character(sport_config(sport).character_path())
+    body_dim, action_dim = body_state_dim(len(info.links)), info.action_dim
+    desc = decoder["decoder"]
+    if desc["body_dim"] != body_dim or desc["action_dim"] != action_dim:
+        raise WarpduelError(f"{decoder_path}: decoder for body state {desc['body_dim']} / actions "
+                            f"{desc['action_dim']}, the {sport} character has {body_dim} / {action_dim}")
+
+
+def build_player_policy(sport: str, obs_dim: int, body_dim: int, action_dim: int, decoder_path: Path,
+                        decoder: dict, device) -> Policy:
+    """A fresh task encoder for the sport's observation on top of the pretrained decoder."""
+    check_decoder(sport, decoder_path, decoder)
+    desc = decoder["decoder"]
+    cfg = PolicyConfig.for_sport(sport, num_experts=desc["num_experts"], expert_hidden=tuple(desc["expert_hidden"]),
+                                 body_dim=body_dim, action_dim=action_dim)
+    policy = Policy(obs_dim, cfg).to(device)
+    policy.load_decoder(decoder_path)
+    return policy
+
+
+def config_from_toml(path: Path, base: TransferConfig = TransferConfig()) -> TransferConfig:
+    try:
+        data = tomllib.loads(Path(path).read_text())
+    except FileNotFoundError:
+        raise WarpduelError(f"{path}: config file not found") from None
+    except tomllib.TOMLDecodeError as e:
+        raise WarpduelError(f"{path}: not valid TOML ({e})") from None
+    return replace_from_mapping(base, data, str(path))
+
+
+@dataclass
+class TransferResult:
+    run_dir: Path
+    iterations: int
+    last_metrics: dict
+
+
+def transfer(cfg: TransferConfig, run_dir: str | Path, *, device: str = "cpu", resume: bool = False,
+             on_iteration: Callable[[int, dict], None] | None = None) -> TransferResult:
+    from warpduel.envs.competition import make_competition_env
+    from warpduel.learn.distributed import Communicator, init_distributed, rank_seed, seed_everything
+    from warpduel.learn.selfplay import SelfPlayTrainer
+
+    run_path = Path(run_dir)
+    if resume:
+        if not (run_path / "config.toml").is_file():
+            raise WarpduelError(f"{run_path}: nothing to resume (no config.toml)", hint="drop --resume")
+        cfg = dataclasses.replace(config_from_toml(run_path / "config.toml"), iterations=cfg.iterations)
+    cfg.validate()
+    decoder_path = resolve_decoder(cfg.source)
+    decoder = read_decoder(decoder_path)
+    check_decoder(cfg.sport, decoder_path, decoder)  # before anything is written or simulated
+    ctx = init_distributed(device=device)
+    comm = Communicator()
+    run = RunDir(run_path, resume=resume, tensorboard=ctx.rank == 0) if ctx.rank == 0 else None
+    comm.barrier()
+    seed_everything(rank_seed(cfg.seed, ctx.rank))
+    env = make_competition_env(cfg.sport, num_envs=cfg.worlds, device=str(ctx.device),
+                               seed=rank_seed(cfg.seed, ctx.rank), sim=cfg.sim)
+    n_policies = 1 if cfg.shared_policy else 2
+    policies = [build_player_policy(cfg.sport, env.obs_dim, env.body_dim, env.action_dim, decoder_path, decoder,
+                                    env.device) for _ in range(n_policies)]
+    trainer = SelfPlayTrainer(env, policies, cfg.ppo, cfg.schedule, seed=cfg.seed, comm=comm)
+    ckpt_dir = run_path / "checkpoints"
+    latest = ckpt_dir / ("latest.pt" if ctx.world_size == 1 else f"latest.rank{ctx.rank}.pt")
+    if resume:
+        if not latest.is_file():
+            raise WarpduelError(f"{latest}: no checkpoint to resume from")
+        trainer.load(latest)
+        if run is not None:
+            run.truncate_metrics(trainer.iteration)
+    elif run is not None:
+        run.write_config(cfg)
+    samples_per_iter = trainer.steps * env.num_envs * 2 * ctx.world_size
+    metrics: dict = {}
+    try:
+        while trainer.iteration < cfg.iterations:
+            t0 = time.perf_counter()
+            metrics = trainer.train_iteration()
+            if env.device.type == "cuda":
+                torch.cuda.synchronize(env.device)
+            metrics["samples"] = float(trainer.iteration * samples_per_iter)
+            metrics["samples_per_s"] = samples_per_iter / (time.perf_counter() - t0)
+            metrics.update(env.consume_stats())
+            if trainer.iteration % cfg.checkpoint_every == 0 or trainer.iteration == cfg.iterations:
+                trainer.save(latest, config=config_to_dict(cfg))
+                if ctx.rank == 0:
+                    for name, policy in zip(trainer.names(), policies):
+                        atomic_torch_save({"format": "warpduel-player-1", "sport": cfg.sport, "obs_dim": env.obs_dim,
+                                    "policy_config": policy.cfg.to_dict(), "state_dict": policy.state_dict()},
+                                   ckpt_dir / f"player_{name}.pt")
+            if run is not None:
+                run.log(trainer.iteration, metrics)
+            if on_iteration is not None and ctx.rank == 0:
+                on_iteration(trainer.iteration, metrics)
+    finally:
+        if run is not None:
+            run.close()
+    return TransferResult(run_path, trainer.iteration, metrics)
