@@ -159,10 +159,6 @@ def pretrain(
 
     Launch on several GPUs with: torchrun --nproc-per-node K -m warpduel.cli pretrain ...
     """
-    import dataclasses
-
-    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
-
     from warpduel.config import parse_overrides
     from warpduel.pretrain import PretrainConfig, apply_overrides, config_from_toml, pretrain as run_pretrain
 
@@ -175,25 +171,13 @@ def pretrain(
         cfg.resolved()  # check values before any simulation starts
     device = _check_device(device or _default_device())
     _limit_cpu_threads(device)
-    progress = Progress(TextColumn("[bold]pretrain[/] it {task.completed:.0f}/{task.total:.0f}"), BarColumn(),
-                        TextColumn("{task.fields[info]}"), TimeElapsedColumn(), TextColumn("ETA"),
-                        TimeRemainingColumn(), console=console)
-    with progress:
-        task = progress.add_task("pretrain", total=cfg.iterations, info="building worlds…")
-
-        def show(it: int, m: dict) -> None:
-            progress.update(task, completed=it,
-                            info=f"{m['samples_per_s']:,.0f} samples/s  reward {m['mean_reward']:.3f}  "
-                                 f"ep len {m.get('episode_length', float('nan')):.0f}")
-
-        try:
-            result = run_pretrain(cfg, run_dir, device=device, resume=resume, on_iteration=show)
-        except KeyboardInterrupt:
-            console.print(f"interrupted; the last checkpoint is in {run_dir}/checkpoints — continue with --resume")
-            raise
+    result = _train_with_progress(
+        "pretrain", cfg.iterations, run_dir,
+        lambda m: f"{m['samples_per_s']:,.0f} samples/s  reward {m['mean_reward']:.3f}  "
+                  f"ep len {m.get('episode_length', float('nan')):.0f}",
+        lambda show: run_pretrain(cfg, run_dir, device=device, resume=resume, on_iteration=show))
     console.print(f"done: {result.iterations} iterations in {result.run_dir} "
                   f"(decoder: {result.run_dir}/checkpoints/decoder.pt)")
-    _ = dataclasses
 
 
 @app.command()
@@ -214,8 +198,6 @@ def transfer(
     set_: list[str] = typer.Option([], "--set", help="Override one setting, e.g. --set ppo.lr=1e-4."),
 ) -> None:
     """Stage 2: reuse the imitation motor decoder; train a task encoder per player by self-play."""
-    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
-
     from warpduel.config import parse_overrides, replace_from_mapping
     from warpduel.learn.schedule import TransferSchedule
     from warpduel.transfer import TransferConfig, config_from_toml, transfer as run_transfer
@@ -230,23 +212,28 @@ def transfer(
         cfg.validate()
     device = _check_device(device or _default_device())
     _limit_cpu_threads(device)
-    progress = Progress(TextColumn("[bold]transfer[/] it {task.completed:.0f}/{task.total:.0f}"), BarColumn(),
+    first = "shared" if cfg.shared_policy else "red"
+    result = _train_with_progress(
+        "transfer", cfg.iterations, run_dir,
+        lambda m: f"{m['samples_per_s']:,.0f} samples/s  {first} reward {m.get(first + '/reward_mean', float('nan')):.3f}",
+        lambda show: run_transfer(cfg, run_dir, device=device, resume=resume, on_iteration=show))
+    console.print(f"done: {result.iterations} iterations in {result.run_dir}")
+
+
+def _train_with_progress(label: str, total: int, run_dir: Path, describe, train):
+    """Run ``train(on_iteration)`` under a progress bar (iteration, samples/s, reward, ETA)."""
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
+    progress = Progress(TextColumn(f"[bold]{label}[/] it {{task.completed:.0f}}/{{task.total:.0f}}"), BarColumn(),
                         TextColumn("{task.fields[info]}"), TimeElapsedColumn(), TextColumn("ETA"),
                         TimeRemainingColumn(), console=console)
     with progress:
-        task = progress.add_task("transfer", total=cfg.iterations, info="building worlds…")
-
-        def show(it: int, m: dict) -> None:
-            first = "shared" if cfg.shared_policy else "red"
-            progress.update(task, completed=it, info=f"{m['samples_per_s']:,.0f} samples/s  "
-                                                     f"{first} reward {m.get(first + '/reward_mean', float('nan')):.3f}")
-
+        task = progress.add_task(label, total=total, info="building worlds…")
         try:
-            result = run_transfer(cfg, run_dir, device=device, resume=resume, on_iteration=show)
+            return train(lambda it, m: progress.update(task, completed=it, info=describe(m)))
         except KeyboardInterrupt:
             console.print(f"interrupted; the last checkpoint is in {run_dir}/checkpoints — continue with --resume")
             raise
-    console.print(f"done: {result.iterations} iterations in {result.run_dir}")
 
 
 def _limit_cpu_threads(device: str) -> None:

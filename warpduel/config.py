@@ -124,6 +124,9 @@ def replace_from_mapping(cfg: Any, values: dict[str, Any], where: str) -> Any:
                 raise WarpduelError(f"{where}: {key} must be a table")
             changes[key] = replace_from_mapping(current, value, f"{where}.{key}")
         else:
+            if isinstance(current, tuple) and isinstance(value, list):
+                # TOML has arrays, the configs hold tuples (hashable, frozen)
+                value = tuple(tuple(v) if isinstance(v, list) else v for v in value)
             if isinstance(current, bool) and not isinstance(value, bool):
                 raise WarpduelError(f"{where}: {key} must be true or false")
             if isinstance(current, (int, float)) and not isinstance(current, bool):
@@ -134,14 +137,18 @@ def replace_from_mapping(cfg: Any, values: dict[str, Any], where: str) -> Any:
     return dataclasses.replace(cfg, **changes)
 
 
-def load_toml(cfg: Any, path: Path) -> Any:
+def read_toml(path: Path) -> dict[str, Any]:
     try:
-        data = tomllib.loads(Path(path).read_text())
+        return tomllib.loads(Path(path).read_text())
     except FileNotFoundError:
         raise WarpduelError(f"{path}: config file not found") from None
     except tomllib.TOMLDecodeError as e:
         raise WarpduelError(f"{path}: not valid TOML ({e})") from None
-    return replace_from_mapping(cfg, data, str(path))
+
+
+def load_toml(cfg: Any, path: Path) -> Any:
+    """A copy of dataclass ``cfg`` with the settings of the TOML file at ``path``."""
+    return replace_from_mapping(cfg, read_toml(path), str(path))
 
 
 def parse_overrides(items: list[str]) -> dict[str, Any]:

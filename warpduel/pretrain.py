@@ -11,14 +11,13 @@ from __future__ import annotations
 
 import dataclasses
 import time
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
 import torch
 
-from warpduel.config import SimConfig, replace_from_mapping, sport_config
+from warpduel.config import SimConfig, read_toml, replace_from_mapping, sport_config
 from warpduel.envs.imitation import ImitationConfig, ImitationEnv
 from warpduel.errors import WarpduelError
 from warpduel.learn.config import PPOConfig
@@ -54,38 +53,16 @@ class PretrainConfig:
 
 
 def config_from_toml(path: Path, base: PretrainConfig = PretrainConfig()) -> PretrainConfig:
-    try:
-        data = tomllib.loads(Path(path).read_text())
-    except FileNotFoundError:
-        raise WarpduelError(f"{path}: config file not found") from None
-    except tomllib.TOMLDecodeError as e:
-        raise WarpduelError(f"{path}: not valid TOML ({e})") from None
-    return apply_overrides(base, data, str(path))
+    return apply_overrides(base, read_toml(path), str(path))
 
 
 def apply_overrides(cfg: PretrainConfig, data: dict, where: str) -> PretrainConfig:
+    """Nested settings; ``policy`` may still be None (sport default), so it is resolved first."""
     data = dict(data)
     policy = data.pop("policy", None)
-    if "motion" in data and isinstance(data["motion"], list):
-        data["motion"] = tuple(data["motion"])
-    imitation = data.pop("imitation", None)
     cfg = replace_from_mapping(cfg, data, where)
-    if imitation is not None:
-        reward = imitation.pop("reward", None) if isinstance(imitation, dict) else None
-        imit = replace_from_mapping(cfg.imitation, imitation, f"{where}.imitation")
-        if reward is not None:
-            if "end_effectors" in reward:
-                reward["end_effectors"] = tuple(reward["end_effectors"])
-            if "joint_weights" in reward:
-                reward["joint_weights"] = tuple(tuple(x) for x in reward["joint_weights"])
-            imit = dataclasses.replace(imit, reward=replace_from_mapping(imit.reward, reward,
-                                                                         f"{where}.imitation.reward"))
-        cfg = dataclasses.replace(cfg, imitation=imit)
     if policy is not None:
         base = cfg.policy or PolicyConfig.for_sport(cfg.sport)
-        for k in ("encoder_hidden", "expert_hidden", "value_hidden"):
-            if k in policy:
-                policy[k] = tuple(policy[k])
         cfg = dataclasses.replace(cfg, policy=replace_from_mapping(base, policy, f"{where}.policy"))
     return cfg
 

@@ -7,14 +7,13 @@ from __future__ import annotations
 
 import dataclasses
 import time
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
 import torch
 
-from warpduel.config import SimConfig, replace_from_mapping, sport_config
+from warpduel.config import SimConfig, load_toml, sport_config
 from warpduel.errors import WarpduelError
 from warpduel.learn.checkpoint import atomic_torch_save
 from warpduel.learn.config import PPOConfig
@@ -100,13 +99,7 @@ def build_player_policy(sport: str, obs_dim: int, body_dim: int, action_dim: int
 
 
 def config_from_toml(path: Path, base: TransferConfig = TransferConfig()) -> TransferConfig:
-    try:
-        data = tomllib.loads(Path(path).read_text())
-    except FileNotFoundError:
-        raise WarpduelError(f"{path}: config file not found") from None
-    except tomllib.TOMLDecodeError as e:
-        raise WarpduelError(f"{path}: not valid TOML ({e})") from None
-    return replace_from_mapping(base, data, str(path))
+    return load_toml(base, path)
 
 
 @dataclass
