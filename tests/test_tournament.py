@@ -1,0 +1,37 @@
+"""Elo fit and the results table (the bouts themselves are exercised by the fight tests)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from warpduel.tournament import Table, elo_with_intervals, fit_elo, plot_table
+
+
+def test_table_is_consistent():
+    t = Table.empty(["a", "b", "c"])
+    t.add(0, 1, wins_i=7, wins_j=2, draws=1)
+    t.add(1, 2, wins_i=3, wins_j=3, draws=4)
+    assert t.wins[0, 1] == t.losses[1, 0] == 7 and t.wins[1, 0] == t.losses[0, 1] == 2
+    assert (t.draws == t.draws.T).all() and t.games()[0, 1] == 10
+
+
+def test_elo_recovers_known_strengths():
+    rng = np.random.default_rng(0)
+    true = np.array([1300.0, 1500.0, 1700.0])
+    t = Table.empty(["weak", "mid", "strong"])
+    for i in range(3):
+        for j in range(i + 1, 3):
+            p = 1 / (1 + 10 ** ((true[j] - true[i]) / 400))
+            wins = rng.binomial(2000, p)
+            t.add(i, j, wins_i=wins, wins_j=2000 - wins, draws=0)
+    elo = fit_elo(t.wins, t.draws, prior_games=0.0)
+    np.testing.assert_allclose(elo - elo.mean(), true - true.mean(), atol=25)
+
+
+def test_even_results_equal_ratings_and_intervals_cover(tmp_path):
+    t = Table.empty(["x", "y"])
+    t.add(0, 1, wins_i=10, wins_j=10, draws=5)
+    elo, lo, hi = elo_with_intervals(t, samples=50)
+    assert abs(elo[0] - elo[1]) < 1e-6 and (lo <= elo).all() and (elo <= hi).all()
+    out = plot_table(t, elo, lo, hi, tmp_path / "t.png", "test")
+    assert out.read_bytes()[:4] == b"\x89PNG"

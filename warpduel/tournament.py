@@ -1,0 +1,121 @@
+"""Round-robin results → win/draw/loss matrix and Elo ratings with bootstrap confidence intervals.
+
+Elo here is the maximum-likelihood Bradley–Terry fit on the Elo scale (a draw counts half a win
+for each side), anchored so the ratings average 1500; intervals come from resampling the bouts of
+every pairing. This is the usual way to rate a fixed pool of agents (as opposed to the online
+K-factor update, whose result depends on the order of the games).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+ELO_SCALE = 400.0 / np.log(10.0)
+
+
+@dataclass
+class Table:
+    names: list[str]
+    wins: np.ndarray  # (n, n): wins[i, j] = bouts i won against j
+    draws: np.ndarray  # symmetric
+
+    @classmethod
+    def empty(cls, names: list[str]) -> Table:
+        n = len(names)
+        return cls(list(names), np.zeros((n, n), np.int64), np.zeros((n, n), np.int64))
+
+    def add(self, i: int, j: int, wins_i: int, wins_j: int, draws: int) -> None:
+        self.wins[i, j] += wins_i
+        self.wins[j, i] += wins_j
+        self.draws[i, j] += draws
+        self.draws[j, i] += draws
+
+    @property
+    def losses(self) -> np.ndarray:
+        return self.wins.T
+
+    def games(self) -> np.ndarray:
+        return self.wins + self.wins.T + self.draws
+
+    def as_dict(self) -> dict:
+        return {"names": self.names, "wins": self.wins.tolist(), "draws": self.draws.tolist(),
+                "losses": self.losses.tolist()}
+
+
+def fit_elo(wins: np.ndarray, draws: np.ndarray, iters: int = 2000, prior_games: float = 0.5) -> np.ndarray:
+    """ML ratings (Elo points, mean 1500). ``prior_games``: a half-draw against a virtual 1500
+    player for every agent, which keeps ratings finite for unbeaten (or winless) agents."""
+    n = wins.shape[0]
+    score = wins + 0.5 * draws  # points i took from j
+    games = score + score.T
+    total_score = score.sum(1) + 0.5 * prior_games
+    r = np.zeros(n)
+    for _ in range(iters):  # minorisation-maximisation (Hunter 2004) on strengths exp(r)
+        s = np.exp(r)
+        denom = (games / (s[:, None] + s[None, :])).sum(1) + prior_games / (s + 1.0)
+        new = np.log(np.maximum(total_score, 1e-12) / np.maximum(denom, 1e-12))
+        new -= new.mean()
+        if np.max(np.abs(new - r)) < 1e-10:
+            r = new
+            break
+        r = new
+    return 1500.0 + ELO_SCALE * r
+
+
+def elo_with_intervals(table: Table, samples: int = 200, seed: int = 0, level: float = 0.95):
+    """(elo, low, high) arrays; bouts of every pairing are resampled with replacement."""
+    rng = np.random.default_rng(seed)
+    elo = fit_elo(table.wins, table.draws)
+    n = len(table.names)
+    boot = np.empty((samples, n))
+    for b in range(samples):
+        w = np.zeros_like(table.wins)
+        d = np.zeros_like(table.draws)
+        for i in range(n):
+            for j in range(i + 1, n):
+                g = int(table.wins[i, j] + table.wins[j, i] + table.draws[i, j])
+                if g == 0:
+                    continue
+                p = np.array([table.wins[i, j], table.wins[j, i], table.draws[i, j]], float) / g
+                wi, wj, dd = rng.multinomial(g, p)
+                w[i, j], w[j, i], d[i, j], d[j, i] = wi, wj, dd, dd
+        boot[b] = fit_elo(w, d)
+    alpha = (1.0 - level) / 2
+    return elo, np.quantile(boot, alpha, axis=0), np.quantile(boot, 1 - alpha, axis=0)
+
+
+def plot_table(table: Table, elo, low, high, out: Path, title: str) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    n = len(table.names)
+    games = np.maximum(table.games(), 1)
+    rate = (table.wins + 0.5 * table.draws) / games
+    fig, (ax0, ax1) = plt.subplots(1, 2, figsize=(5 + 1.1 * n, 0.6 * n + 3), gridspec_kw={"width_ratios": [3, 2]})
+    im = ax0.imshow(rate, vmin=0, vmax=1, cmap="RdBu")
+    for i in range(n):
+        for j in range(n):
+            if i != j and table.games()[i, j]:
+                ax0.text(j, i, f"{table.wins[i, j]}/{table.draws[i, j]}/{table.losses[i, j]}", ha="center",
+                         va="center", fontsize=7)
+    ax0.set_xticks(range(n), table.names, rotation=45, ha="right")
+    ax0.set_yticks(range(n), table.names)
+    ax0.set_title("row vs column: W/D/L (colour = score)")
+    fig.colorbar(im, ax=ax0, fraction=0.046)
+    order = np.argsort(elo)
+    ax1.errorbar(elo[order], range(n), xerr=[elo[order] - low[order], high[order] - elo[order]], fmt="o", capsize=3)
+    ax1.set_yticks(range(n), [table.names[k] for k in order])
+    ax1.set_xlabel("Elo (95% CI)")
+    ax1.grid(alpha=0.3)
+    fig.suptitle(title)
+    fig.tight_layout()
+    tmp = out.with_name(f".{out.stem}.tmp{out.suffix}")
+    fig.savefig(tmp, dpi=110)
+    plt.close(fig)
+    tmp.replace(out)
+    return out
