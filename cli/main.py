@@ -255,7 +255,8 @@ class _nullcontext:
 def run() -> None:
     """Console-script entry: user errors become one line on stderr and exit code 2."""
     try:
-        app(standalone_mode=False)
+        rc = app(standalone_mode=False)  # typer.Exit(n) inside a command comes back as n
+        sys.exit(rc if isinstance(rc, int) else 0)
     except WarpduelError as e:
         # plain print: rich would wrap a long path over several lines
         print(f"warpduel error: {e}", file=sys.stderr)
