@@ -7,16 +7,20 @@ from pathlib import Path
 from warpduel.errors import WarpduelError
 from warpduel.learn.rundir import read_metrics
 
-# Panels in reading order; a panel is drawn when its first key was logged.
+# Panels in reading order; a panel is drawn when any of its keys was logged.
 PANELS = (
-    ("reward", ("mean_reward",)),
-    ("episode length (steps)", ("episode_length",)),
+    ("reward", ("mean_reward", "red/reward_mean", "blue/reward_mean", "shared/reward_mean")),
+    ("episode length (steps)", ("episode_length", "red/episode_length", "shared/episode_length")),
     ("samples / s", ("samples_per_s",)),
     ("reward terms", ("e_pose", "e_vel", "e_ee", "e_root", "e_com")),
-    ("losses", ("policy_loss", "value_loss")),
-    ("KL and learning rate", ("kl", "lr")),
-    ("damage per player", ("damage_dealt", "damage_received")),
-    ("bout outcomes", ("wins", "losses", "draws")),
+    ("losses", ("policy_loss", "value_loss", "red/policy_loss", "blue/policy_loss", "red/value_loss",
+                "blue/value_loss")),
+    ("KL and learning rate", ("approx_kl", "lr", "red/approx_kl", "blue/approx_kl")),
+    ("damage dealt per bout", ("damage_dealt_p0", "damage_dealt_p1")),
+    ("touches per bout", ("touches_p0", "touches_p1")),
+    ("bout outcomes", ("win_p0", "win_p1", "draw")),
+    ("falls / stuck / out of arena", ("falls", "stuck", "out_of_arena")),
+    ("decoder frozen (schedule)", ("red/decoder_frozen", "shared/decoder_frozen")),
 )
 
 
@@ -34,8 +38,9 @@ def plot_run(run_dir: str | Path, out: str | Path) -> Path:
     rows = read_metrics(run_dir)
     x_key = "samples" if all("samples" in r for r in rows) else "iteration"
     x = [r[x_key] for r in rows]
-    panels = [(title, keys) for title, keys in PANELS if any(keys[0] in r for r in rows)]
-    expert_keys = sorted({k for r in rows for k in r if k.startswith("expert_")})
+    present = {k for r in rows for k in r}
+    panels = [(title, keys) for title, keys in PANELS if present & set(keys)]
+    expert_keys = sorted(k for k in present if k.split("/")[-1].startswith("expert_"))
     if expert_keys:
         panels.append(("expert usage", tuple(expert_keys)))
     if not panels:

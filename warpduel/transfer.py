@@ -111,7 +111,7 @@ class TransferResult:
 
 def transfer(cfg: TransferConfig, run_dir: str | Path, *, device: str = "cpu", resume: bool = False,
              on_iteration: Callable[[int, dict], None] | None = None) -> TransferResult:
-    from warpduel.envs.competition import make_competition_env
+    from warpduel.envs.factory import make_competition_env
     from warpduel.learn.distributed import Communicator, init_distributed, rank_seed, seed_everything
     from warpduel.learn.selfplay import SelfPlayTrainer
 

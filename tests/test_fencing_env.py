@@ -1,0 +1,277 @@
+"""Fencing env on CPU: first-touch / counter-touch rules, penalties, blade geometry against numpy,
+observation frames and triggers under a player swap, a scripted thrust that wins a bout, and
+out-of-piste ending only its world. One env (3 worlds) for the module.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+import torch
+
+from tests.conftest import THRUST_DISTANCE
+from tests.test_boxing_env import close_distance_ref, judge, mirror_swap, place, set_joint_state, terms
+from warpduel.envs.competition_config import FencingConfig
+from warpduel.envs.fencing import FencingEnv
+from warpduel.kernels import competition as K
+
+E = 3
+WIN = 9  # 0.3 s counter-touch window in 30 Hz steps
+
+
+@pytest.fixture(scope="module")
+def env():
+    cfg = FencingConfig(start_distance=THRUST_DISTANCE, start_jitter_pos=0.0, start_jitter_yaw=0.0)
+    return FencingEnv(num_envs=E, device="cpu", seed=5, config=cfg)
+
+
+def _flags(env):
+    return (env._done.numpy().copy(), env._terminated.numpy().copy(), env._truncated.numpy().copy(),
+            env._winner.numpy().copy(), env._reason.numpy().copy())
+
+
+def _run(env, schedule, steps):
+    """Judge ``steps`` steps of constructed touches ``schedule[(world, player)] = [steps]`` (1-based);
+    per world: (end step, winner, reason, r_match at the end, terminated, truncated) of its first end."""
+    env.reset()
+    ends = {}
+    for n in range(1, steps + 1):
+        f = np.zeros((E, 2))
+        for (w, p), when in schedule.items():
+            if n in when:
+                f[w, p] = 5.0
+        t = judge(env, f)
+        done, term, trunc, winner, reason = _flags(env)
+        for w in range(E):
+            if done[w] and w not in ends:
+                ends[w] = (n, int(winner[w]), int(reason[w]), tuple(t[w, :, K.T_MATCH]), bool(term[w]), bool(trunc[w]))
+    return ends
+
+
+def test_protocol_shapes_and_layout(env):
+    obs = env.reset()
+    layout = env.obs_layout()
+    assert [b for b, _, _ in layout] == ["body_state", "p_arena", "d_arena", "p_op_v_op", "striker_rel", "target_rel",
+                                         "trigger"]
+    assert [n for _, n, _ in layout] == [266, 2, 2, 120, 3 * (7 + 3) * 6, 7 * 3 * 6, 2]
+    assert env.obs_dim == 698 and obs.shape == (E, 2, 698)
+    assert env.striker_point_links == ("rwrist",) * 3
+    # blade samples in the wrist frame: the tip (0.6 m blade below the 0.1 m hand), then towards the hilt
+    np.testing.assert_allclose(env._spoint_off.numpy(), [[0, 0, -0.7], [0, 0, -0.5], [0, 0, -0.3]], atol=1e-6)
+    obs, r, term, trunc, info = env.step(torch.zeros(E, 2, 51))
+    assert r.shape == (E, 2) and info["final_obs"].shape == obs.shape and torch.isfinite(obs).all()
+    assert not term.any() and (obs[..., -2:] == 0).all()
+    # p_arena: each fencer sees itself at -0.6 m on its own half of the piste, heading +x
+    np.testing.assert_allclose(obs[..., 266:270].numpy(), np.broadcast_to([-0.6, 0.0, 1.0, 0.0], (E, 2, 4)),
+                               atol=0.02)
+    env.consume_stats()
+
+
+def test_first_touch_counter_touch_and_simultaneous(env):
+    sched = {(0, 0): [1], (0, 1): [7],  # counter-touch 0.2 s later: draw at once
+             (1, 0): [1], (1, 1): [13],  # second touch 0.4 s later: too late, player 0 won at 0.3 s
+             (2, 0): [1], (2, 1): [1]}  # simultaneous: draw
+    ends = _run(env, sched, 14)
+    assert ends[0] == (7, K.WINNER_DRAW, K.REASON_DRAW, (0.0, 0.0), True, False)
+    assert ends[1] == (1 + WIN, K.WINNER_P0, K.REASON_TOUCH, (1.0, -1.0), True, False)
+    assert ends[2] == (1, K.WINNER_DRAW, K.REASON_DRAW, (0.0, 0.0), True, False)
+
+
+def test_window_is_inclusive_scale_and_time(env):
+    env.cfg = dataclasses.replace(env.cfg, match_scale=10.0)
+    try:
+        bout = env.steps_of(env.cfg.bout_s)
+        sched = {(0, 1): [1], (0, 0): [1 + WIN],  # counter-touch at exactly 0.3 s: still a draw
+                 (1, 1): [1]}  # player 1's touch stands
+        ends = _run(env, sched, WIN + 2)
+        assert ends[0][:3] == (1 + WIN, K.WINNER_DRAW, K.REASON_DRAW)
+        assert ends[1] == (1 + WIN, K.WINNER_P1, K.REASON_TOUCH, (-10.0, 10.0), True, False)
+        assert 2 not in ends
+        # time: no touch → draw, truncated; a touch still in its window at the bell stands
+        env.reset()
+        env._steps.assign(np.full(E, bout - 3, np.int32))
+        f = np.zeros((E, 2))
+        f[1, 0] = 5.0
+        judge(env, f)  # step bout - 2: world 1 player 0 touches
+        judge(env, np.zeros((E, 2)))
+        t = judge(env, np.zeros((E, 2)))  # step bout
+        done, term, trunc, winner, reason = _flags(env)
+        assert done.all() and trunc.tolist() == [True, False, True] and term.tolist() == [False, True, False]
+        assert winner.tolist() == [K.WINNER_DRAW, K.WINNER_P0, K.WINNER_DRAW]
+        assert reason.tolist() == [K.REASON_TIME, K.REASON_TIME | K.REASON_TOUCH, K.REASON_TIME]
+        np.testing.assert_allclose(t[..., K.T_MATCH], [[0, 0], [10, -10], [0, 0]])
+    finally:
+        env.cfg = dataclasses.replace(env.cfg, match_scale=1.0)
+
+
+def _ref_fencing(touches, window, bout):
+    """Python reference of the rules for one world: (end step, winner) of the first end, or None."""
+    first = [-1, -1]
+    for n, t in enumerate(touches, start=1):
+        result = None
+        pending = [p for p in range(2) if first[p] >= 0]
+        if pending:
+            p = pending[0]
+            if t[1 - p]:
+                result = K.WINNER_DRAW
+            elif n - first[p] >= window:
+                result = p
+        elif t[0] and t[1]:
+            result = K.WINNER_DRAW
+        elif t[0] or t[1]:
+            first[0 if t[0] else 1] = n
+        if result is None and n >= bout:
+            pending = [p for p in range(2) if first[p] >= 0]
+            result = pending[0] if pending else K.WINNER_DRAW
+        if result is not None:
+            return n, result
+    return None
+
+
+def test_random_touch_sequences_match_reference(env):
+    rng = np.random.default_rng(1)
+    ended = 0
+    for _ in range(3):
+        touches = rng.random((20, E, 2)) < 0.08
+        env.reset()
+        got = {}
+        for n in range(1, 21):
+            judge(env, np.where(touches[n - 1], 3.0, 0.0))
+            done, _, _, winner, _ = _flags(env)
+            for w in range(E):
+                if done[w] and w not in got:
+                    got[w] = (n, int(winner[w]))
+        for w in range(E):
+            ref = _ref_fencing(touches[:, w].tolist(), WIN, env.steps_of(env.cfg.bout_s))
+            assert got.get(w) == ref, (w, touches[:, w])
+            ended += ref is not None
+    assert ended >= 4
+    # the trigger vector is observed as (l_pl, l_op) and stays set
+    env.reset()
+    f = np.zeros((E, 2))
+    f[0, 1] = 2.0
+    judge(env, f)
+    judge(env, np.zeros((E, 2)))
+    env._observe()
+    trig = env._obs.numpy().reshape(E, 2, -1)[..., -2:]
+    assert trig.tolist() == [[[0, 1], [1, 0]], [[0, 0], [0, 0]], [[0, 0], [0, 0]]]
+
+
+def test_penalties_end_only_their_world(env):
+    c = env.cfg
+    env.reset()
+    fallen = np.zeros((E, 2), np.int32)
+    fallen[0, 1] = 1
+    out = np.zeros((E, 2), np.int32)
+    out[1, 0] = 1
+    t = judge(env, np.zeros((E, 2)), fallen=fallen, near_edge=out, dist=[2.0, 2.0, 0.3])
+    np.testing.assert_allclose(t[..., K.T_PENALTY], [[0, c.w_fall], [c.w_out, 0], [c.w_too_close] * 2])
+    done, term, trunc, winner, reason = _flags(env)
+    assert term.tolist() == [True, True, True] and not trunc.any() and winner.tolist() == [-1, -1, -1]
+    assert reason.tolist() == [K.REASON_FALL, K.REASON_OUT, K.REASON_TOO_CLOSE]
+    np.testing.assert_allclose(t[..., K.T_MATCH], 0.0)
+    # a touch waiting out its window when the opponent falls still wins
+    env.reset()
+    f = np.zeros((E, 2))
+    f[0, 0] = 4.0
+    judge(env, f)
+    fallen = np.zeros((E, 2), np.int32)
+    fallen[0, 1] = 1
+    t = judge(env, np.zeros((E, 2)), fallen=fallen)
+    done, term, _, winner, reason = _flags(env)
+    assert done.tolist() == [True, False, False] and winner[0] == K.WINNER_P0
+    assert reason[0] == K.REASON_TOUCH | K.REASON_FALL
+    np.testing.assert_allclose(t[0, :, K.T_MATCH], [1.0, -1.0])
+    np.testing.assert_allclose(t[0, :, K.T_PENALTY], [0.0, c.w_fall])
+    env.consume_stats()
+
+
+def test_blade_distance_and_piste_edges_match_numpy(env):
+    env.reset()
+    rng = np.random.default_rng(7)
+    xy = np.array([[[-0.5, 0.0], [0.5, 0.0]], [[-0.7, 0.2], [0.3, -0.1]], [[-2.0, 0.0], [2.0, 0.0]]])
+    yaw = np.array([[0.0, np.pi], [0.3, np.pi - 0.2], [0.0, np.pi]])
+    q, qd = place(env, xy, yaw)
+    lay = env.world.layout
+    q[:, :, 7:] += rng.uniform(-0.2, 0.2, q[:, :, 7:].shape)
+    q[:, :, 7 + lay.action_index("rshoulder", 1)] = -1.4  # blades levelled forward
+    set_joint_state(env, q, qd)
+    env._geometry()
+    d_ref = np.array([[close_distance_ref(env, w, p) for p in range(2)] for w in range(E)])
+    d = env._close_dist.numpy().reshape(E, 2)
+    np.testing.assert_allclose(d, d_ref, atol=2e-3)
+    np.testing.assert_allclose(terms(env)[..., K.T_CLOSE], np.exp(-3 * d ** 2), rtol=1e-5)
+    assert d_ref[:2].min() < 0.3 and d_ref[2].min() > 2.0
+    # piste: 12 m along x, 2 m across
+    place(env, np.array([[[-6.2, 0.0], [2.0, 0.0]], [[-1.0, 1.05], [1.0, -0.95]], [[-5.9, 0.0], [5.9, 0.9]]]),
+          np.array([[0.0, np.pi]] * E))
+    env._geometry()
+    assert env._near_edge.numpy().reshape(E, 2).tolist() == [[1, 0], [1, 0], [0, 0]]
+
+
+def test_swapping_players_swaps_observations(env):
+    env.reset()
+    rng = np.random.default_rng(3)
+    g = env._game.numpy()
+    g[:, 2:4] = rng.integers(0, 2, (E, 2))
+    g[0, 2:4] = (1, 0)
+    env._game.assign(g)
+    place(env, rng.uniform([-5, -0.8], [5, 0.8], (E, 2, 2)), rng.uniform(-np.pi, np.pi, (E, 2)), rng,
+          joint_noise=0.4, qd_noise=1.0)
+    env._observe()
+    before = env._obs.numpy().reshape(E, 2, -1).copy()
+    assert np.abs(before[:, 0] - before[:, 1]).max() > 0.1
+    mirror_swap(env)
+    after = env._obs.numpy().reshape(E, 2, -1)
+    np.testing.assert_allclose(after[:, 0], before[:, 1], atol=2e-4)
+    np.testing.assert_allclose(after[:, 1], before[:, 0], atol=2e-4)
+    assert after[0, 0, -2:].tolist() == [0, 1]
+
+
+def test_scripted_thrust_wins_the_bout(env):
+    """Player 0 of world 0 levels its blade at the opponent's chest (tests/test_world.py _strike)."""
+    env.reset()
+    env.consume_stats()
+    q, qd = env.world.default_joint_state()
+    q[:, 1, 1] -= 0.21  # the blade is in the right hand
+    set_joint_state(env, q, qd)
+    env._prev_qd.assign(env.world.state_0.joint_qd)
+    actions = torch.zeros(E, 2, 51)
+    actions[0, 0, env.world.layout.action_index("rshoulder", 1)] = -1.57
+    first_touch = None
+    for n in range(1, 21):
+        _obs, r, term, trunc, info = env.step(actions)
+        if info["touch"][0, 0] and first_touch is None:
+            first_touch = n
+            assert info["final_obs"][0, 0, -2:].tolist() == [1.0, 0.0]
+        if term.any() or trunc.any():
+            break
+    assert first_touch is not None and term.tolist() == [True, False, False]
+    assert n == first_touch + WIN  # the window passed without a counter-touch
+    assert info["winner"][0] == K.WINNER_P0 and info["reason"][0] == K.REASON_TOUCH
+    np.testing.assert_allclose(info["reward_terms"][0, :, K.T_MATCH].numpy(), [1.0, -1.0])
+    assert env._steps.numpy().tolist() == [0, n, n] and (env.obs_t[0, :, -2:] == 0).all()  # world 0 restarted
+    stats = env.consume_stats()
+    assert stats["episodes"] == 1 and stats["win_p0"] == 1 and stats["r_match_p0"] == 1.0 and stats["touches_p0"] >= 1
+
+
+def test_out_of_piste_terminates_only_that_world(env):
+    env.reset()
+    q, qd = env.world.default_joint_state()
+    q[1, 0, 0] = -6.3  # world 1, player 0 stands beyond the piste's end
+    set_joint_state(env, q, qd)
+    env._prev_qd.assign(env.world.state_0.joint_qd)
+    _obs, r, term, trunc, info = env.step(torch.zeros(E, 2, 51))
+    assert term.tolist() == [False, True, False] and not trunc.any()
+    assert info["reason"].tolist() == [0, K.REASON_OUT, 0]
+    np.testing.assert_allclose(info["reward_terms"][..., K.T_PENALTY].numpy(), [[0, 0], [env.cfg.w_out, 0], [0, 0]])
+    assert r[1, 0] < -env.cfg.w_out + 1.0 and r[1, 1] > -1.0
+    assert abs(env.world.link_poses()[1, 0, 0, 0]) < 1.0  # restarted on the piste
+
+
+def test_config_defaults_follow_spec():
+    c = FencingConfig()
+    assert (c.match_scale, c.w_close, c.counter_touch_s, c.bout_s, c.too_close_dist) == (1.0, 0.2, 0.3, 20.0, 0.5)
+    assert (c.w_facing, c.w_energy, c.min_touch_force) == (0.0, 0.0, 1.0)

@@ -1,0 +1,84 @@
+"""Transfer on CPU: a smoke run per sport, the frozen decoder, and bad --from / schedule input."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import pytest
+import torch
+
+from warpduel.errors import WarpduelError
+from warpduel.learn.config import PPOConfig
+from warpduel.learn.schedule import TransferSchedule
+from warpduel.policy import Policy, PolicyConfig
+from warpduel.transfer import TransferConfig, transfer
+
+TINY = ("--set", "ppo.samples_per_iter=32", "--set", "ppo.minibatch_size=16", "--set", "ppo.epochs=1")
+
+
+def _decoder(tmp_path, sport):
+    """An imitation policy's decoder file, as pretrain writes it (untrained weights)."""
+    policy = Policy(3 * 266, PolicyConfig.for_sport(sport))
+    path = tmp_path / f"{sport}_decoder.pt"
+    policy.save_decoder(path, meta={"sport": sport, "iteration": 0})
+    return path, policy
+
+
+@pytest.mark.parametrize("sport", ["boxing", "fencing"])
+def test_transfer_smoke_and_frozen_decoder(sport, tmp_path):
+    torch.set_num_threads(1)
+    path, imitation = _decoder(tmp_path, sport)
+    cfg = TransferConfig(sport=sport, source=str(path), worlds=2, iterations=2, seed=1, checkpoint_every=1,
+                         ppo=PPOConfig(samples_per_iter=32, minibatch_size=16, epochs=1, lr=1e-3))
+    result = transfer(cfg, tmp_path / "run")
+    assert result.iterations == 2
+    for seat in ("red", "blue"):
+        saved = torch.load(tmp_path / "run" / "checkpoints" / f"player_{seat}.pt", weights_only=True)
+        assert saved["sport"] == sport
+        for k, v in imitation.decoder.state_dict().items():  # enc-only for the first 300 iterations
+            assert torch.equal(saved["state_dict"][f"decoder.{k}"], v), k
+    m = result.last_metrics
+    assert m["red/decoder_frozen"] == 1.0 and "step_r_match" in m
+
+
+def test_e2e_schedule_trains_the_decoder(tmp_path):
+    torch.set_num_threads(1)
+    path, imitation = _decoder(tmp_path, "boxing")
+    cfg = TransferConfig(sport="boxing", source=str(path), worlds=2, iterations=1, checkpoint_every=1,
+                         shared_policy=True, schedule=TransferSchedule("e2e"),
+                         ppo=PPOConfig(samples_per_iter=32, minibatch_size=16, epochs=1, lr=1e-3))
+    transfer(cfg, tmp_path / "run")
+    saved = torch.load(tmp_path / "run" / "checkpoints" / "player_shared.pt", weights_only=True)
+    changed = [not torch.equal(saved["state_dict"][f"decoder.{k}"], v) for k, v in imitation.decoder.state_dict().items()]
+    assert any(changed)
+
+
+def test_wrong_sport_and_missing_source_fail_before_writing(tmp_path):
+    path, _ = _decoder(tmp_path, "fencing")
+    with pytest.raises(WarpduelError, match="for fencing, not boxing"):
+        transfer(TransferConfig(sport="boxing", source=str(path), worlds=2, iterations=1), tmp_path / "run")
+    assert not (tmp_path / "run").exists()
+    with pytest.raises(WarpduelError, match="needs the imitation policy"):
+        transfer(TransferConfig(sport="boxing", worlds=2, iterations=1), tmp_path / "run")
+    (tmp_path / "junk.pt").write_bytes(b"not a checkpoint")
+    with pytest.raises(WarpduelError, match="not a warpduel decoder"):
+        transfer(TransferConfig(sport="boxing", source=str(tmp_path / "junk.pt"), worlds=2), tmp_path / "run")
+
+
+def _cli(*args):
+    return subprocess.run([sys.executable, "-m", "warpduel.cli", "transfer", *args], capture_output=True, text=True,
+                          timeout=600)
+
+
+def test_cli_errors_are_one_line(tmp_path):
+    res = _cli("--sport", "boxing")
+    assert res.returncode == 2 and "--from" in res.stderr and "Traceback" not in res.stderr
+    path, _ = _decoder(tmp_path, "boxing")
+    res = _cli("--from", str(path), "--schedule", "e2e", "--enc-only-iters", "10")
+    assert res.returncode == 2 and "only apply to --schedule alternating" in res.stderr
+    res = _cli("--from", str(path), "--alternate-every", "0")
+    assert res.returncode == 2 and "--alternate-every" in res.stderr
+    res = _cli("--from", str(path), "--sport", "fencing", "--run-dir", str(tmp_path / "r"), *TINY)
+    assert res.returncode == 2 and "for boxing, not fencing" in res.stderr
+    assert not (tmp_path / "r").exists()
