@@ -90,3 +90,14 @@ def test_cli_bad_values_fail_before_simulating(tmp_path):
                "--run-dir", str(tmp_path / "r2"))
     assert res.returncode == 2 and "missing.bvh" in res.stderr and "Traceback" not in res.stderr
     _ = dataclasses
+
+
+def test_ctrl_c_saves_a_checkpoint(clip_file, tmp_path):
+    def interrupt(iteration, metrics):
+        raise KeyboardInterrupt
+
+    cfg = dataclasses.replace(_cfg(clip_file, 5), checkpoint_every=100)
+    with pytest.raises(KeyboardInterrupt):
+        pretrain(cfg, tmp_path / "run", on_iteration=interrupt)
+    saved = torch.load(tmp_path / "run" / "checkpoints" / "latest.pt", weights_only=True)
+    assert saved["iteration"] == 1

@@ -167,6 +167,10 @@ def transfer(cfg: TransferConfig, run_dir: str | Path, *, device: str = "cpu", r
                 run.log(trainer.iteration, metrics)
             if on_iteration is not None and ctx.rank == 0:
                 on_iteration(trainer.iteration, metrics)
+    except KeyboardInterrupt:
+        # Ctrl-C: keep what was learnt. The iteration in progress is dropped; --resume redoes it.
+        trainer.save(latest, config=config_to_dict(cfg))
+        raise
     finally:
         if run is not None:
             run.close()
