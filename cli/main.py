@@ -27,6 +27,10 @@ err_console = Console(stderr=True)
 from warpduel.cli.motion_cmd import motion_app  # noqa: E402  (sub-commands live in their own modules)
 
 app.add_typer(motion_app, name="motion")
+from warpduel.cli.fight_cmd import eval_command, fight_command  # noqa: E402
+
+app.command("fight")(fight_command)
+app.command("eval")(eval_command)
 
 
 def _version(value: bool) -> None:

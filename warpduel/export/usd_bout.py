@@ -176,6 +176,9 @@ def write_bout_usd(rec: BoutRecording, path: str | Path) -> Path:
     try:
         if not stage.GetRootLayer().Export(tmp):
             raise WarpduelError(f"{path}: USD export failed")
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; the result should read like any file
         os.replace(tmp, path)
     finally:
         if os.path.exists(tmp):

@@ -1,0 +1,185 @@
+"""``warpduel fight`` and ``warpduel eval``: bouts between trained players (or the random baseline)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Optional
+
+import typer
+from rich.console import Console
+from rich.table import Table as RichTable
+
+from warpduel.errors import WarpduelError
+
+console = Console()
+
+
+def _resolve_player(spec: Optional[str], sport: str, side: str):
+    from warpduel.bout import load_player, shipped_policy
+
+    if spec is None:
+        path = shipped_policy(sport, side)
+        if not path.is_file():
+            raise WarpduelError(f"no trained {sport} policy ships yet ({path} is missing)",
+                                hint="pass --red/--blue checkpoints from `warpduel transfer`, or `random`")
+        spec = str(path)
+    return load_player(spec, sport)
+
+
+def _device(device: Optional[str]) -> str:
+    from warpduel.cli.main import _check_device, _default_device, _limit_cpu_threads
+
+    device = _check_device(device or _default_device())
+    _limit_cpu_threads(device)
+    return device
+
+
+def fight_command(
+    sport: str = typer.Option("boxing", help="boxing or fencing."),
+    red: Optional[str] = typer.Option(None, help="Red player: a player_*.pt from `warpduel transfer`, or `random` "
+                                      "(default: the shipped policy)."),
+    blue: Optional[str] = typer.Option(None, help="Blue player, as --red."),
+    export: Optional[Path] = typer.Option(None, help="Write the first bout as USD (.usd, .usda, .usdc)."),
+    preview: Optional[Path] = typer.Option(None, help="Write a preview of the first bout (.png filmstrip, .gif, .mp4)."),
+    duration: Optional[float] = typer.Option(None, help="Bout length in seconds (default: the sport's official one)."),
+    bouts: int = typer.Option(1, help="Bouts, simulated in parallel worlds."),
+    seed: int = typer.Option(0, help="Seed for start poses and the random baseline."),
+    device: Optional[str] = typer.Option(None, help="cpu or cuda:N (default: the GPU when present)."),
+    as_json: bool = typer.Option(False, "--json", help="Print one JSON object per bout."),
+) -> None:
+    """Run bouts between two players; print the scoreboard, optionally export USD and a preview."""
+    from warpduel.bout import bout_recording, check_duration, check_sport, run_bouts
+    from warpduel.export.preview import check_preview_path
+    from warpduel.export.usd_bout import check_export_path
+
+    # every check before any world is built
+    check_sport(sport)
+    duration = check_duration(duration, sport)
+    if bouts < 1:
+        raise WarpduelError(f"--bouts must be at least 1, got {bouts}")
+    if export is not None:
+        check_export_path(export)
+    if preview is not None:
+        check_preview_path(preview)
+    players = [_resolve_player(red, sport, "red"), _resolve_player(blue, sport, "blue")]
+    if players[0].name == players[1].name:
+        players[0].name, players[1].name = f"{players[0].name} (red)", f"{players[1].name} (blue)"
+    device = _device(device)
+
+    if as_json:
+        result = run_bouts(sport, players, [(0, 1)] * bouts, duration=duration, seed=seed, device=device,
+                           record=export is not None or preview is not None)
+    else:
+        with console.status(f"{sport}: {bouts} bout(s) of {duration:g} s…", spinner="dots"):
+            result = run_bouts(sport, players, [(0, 1)] * bouts, duration=duration, seed=seed, device=device,
+                               record=export is not None or preview is not None)
+    if export is not None:
+        from warpduel.export.usd_bout import write_bout_usd
+
+        write_bout_usd(bout_recording(result), export)
+    if preview is not None:
+        from warpduel.export.preview import write_preview
+
+        write_preview(result.recording.body_q, result.link_names, preview, fps=result.recording.fps,
+                      title=f"{sport}: {result.bouts[0].winner} ({', '.join(result.bouts[0].reasons)})")
+    if as_json:
+        for b in result.bouts:
+            print(json.dumps({"sport": sport, "seed": seed, "duration_s": duration, **b.as_dict()}), flush=True)
+        return
+    table = RichTable(title=f"warpduel fight — {sport}, {bouts} bout(s), seed {seed}")
+    for col in ("bout", "winner", "why", "end s", "red " + ("damage" if sport == "boxing" else "touches"),
+                "blue " + ("damage" if sport == "boxing" else "touches"), "touch times red / blue (s)", "falls"):
+        table.add_column(col)
+    for b in result.bouts:
+        score = (lambda p: f"{b.damage[p]:.1f} ({len(b.touches[p])} touches)") if sport == "boxing" else \
+            (lambda p: str(len(b.touches[p])))
+        times = " / ".join(", ".join(f"{t:.2f}" for t in b.touches[p]) or "-" for p in (0, 1))
+        falls = ", ".join(s for s, f in zip(("red", "blue"), b.fell) if f) or "-"
+        table.add_row(str(b.world), b.winner, ", ".join(b.reasons) or "-", f"{b.end_s:.2f}", score(0), score(1),
+                      times, falls)
+    console.print(table)
+    if bouts > 1:
+        r = result.rates()
+        console.print(f"red {players[0].name}: {r['red_rate']:.0%} wins, blue {players[1].name}: "
+                      f"{r['blue_rate']:.0%} wins, draws {r['draw_rate']:.0%}, no result {r['none_rate']:.0%}")
+    if export is not None:
+        console.print(f"wrote {export}")
+    if preview is not None:
+        console.print(f"wrote {preview}")
+
+
+def eval_command(
+    checkpoints: list[str] = typer.Argument(..., help="player_*.pt checkpoints (the random baseline is added)."),
+    sport: str = typer.Option("boxing", help="boxing or fencing."),
+    bouts: int = typer.Option(10, help="Bouts per pairing (sides swap after half), in parallel worlds."),
+    duration: Optional[float] = typer.Option(None, help="Bout length in seconds (default: the sport's official one)."),
+    output: Optional[Path] = typer.Option(None, "-o", "--output", help="Plot the table and Elo ratings (.png, .pdf, .svg)."),
+    seed: int = typer.Option(0, help="Seed for start poses and the random baseline."),
+    device: Optional[str] = typer.Option(None, help="cpu or cuda:N (default: the GPU when present)."),
+    as_json: bool = typer.Option(False, "--json", help="Print the table and ratings as one JSON object."),
+) -> None:
+    """Round robin between checkpoints and the random baseline: W/D/L matrix and Elo with 95% CIs."""
+    import os
+
+    from warpduel.bout import RANDOM, check_duration, check_sport, load_player, round_robin_pairs, run_bouts, \
+        tournament_table
+    from warpduel.tournament import elo_with_intervals, plot_table
+
+    check_sport(sport)
+    duration = check_duration(duration, sport)
+    if bouts < 1:
+        raise WarpduelError(f"--bouts must be at least 1, got {bouts}")
+    if output is not None:
+        if output.suffix.lower() not in (".png", ".pdf", ".svg"):
+            raise WarpduelError(f"{output}: unknown plot extension {output.suffix!r}", hint="use .png, .pdf or .svg")
+        parent = output.parent if str(output.parent) else Path(".")
+        if not parent.is_dir() or not os.access(parent, os.W_OK):
+            raise WarpduelError(f"{output}: directory {parent} does not exist or is not writable")
+    specs = [c for c in checkpoints if c != RANDOM] + [RANDOM]
+    players = [load_player(s, sport) for s in specs]
+    seen: dict[str, int] = {}
+    for p in players:  # unique names for the table
+        n = seen.get(p.name, 0)
+        seen[p.name] = n + 1
+        if n:
+            p.name = f"{p.name}#{n + 1}"
+    if len(players) < 2:
+        raise WarpduelError("eval needs at least one checkpoint")
+    device = _device(device)
+    pairs, pairing = round_robin_pairs(len(players), bouts)
+    with console.status(f"{len(pairs)} bouts…", spinner="dots") if not as_json else _Null():
+        run = run_bouts(sport, players, pairs, duration=duration, seed=seed, device=device)
+    names = [p.name for p in players]
+    table = tournament_table(names, run, pairs, pairing)
+    elo, low, high = elo_with_intervals(table, seed=seed)
+    if output is not None:
+        plot_table(table, elo, low, high, output, f"{sport}: {bouts} bouts per pairing")
+    if as_json:
+        print(json.dumps({"sport": sport, "bouts_per_pairing": bouts, "duration_s": duration, "seed": seed,
+                          **table.as_dict(), "elo": elo.tolist(), "elo_low": low.tolist(), "elo_high": high.tolist()}))
+        return
+    m = RichTable(title=f"warpduel eval — {sport}: row vs column W/D/L")
+    m.add_column("")
+    for n in names:
+        m.add_column(n)
+    for i, n in enumerate(names):
+        m.add_row(n, *["-" if i == j else f"{table.wins[i, j]}/{table.draws[i, j]}/{table.losses[i, j]}"
+                       for j in range(len(names))])
+    console.print(m)
+    r = RichTable(title="Elo (95% CI)")
+    for col in ("player", "Elo", "low", "high"):
+        r.add_column(col)
+    for k in sorted(range(len(names)), key=lambda k: -elo[k]):
+        r.add_row(names[k], f"{elo[k]:.0f}", f"{low[k]:.0f}", f"{high[k]:.0f}")
+    console.print(r)
+    if output is not None:
+        console.print(f"wrote {output}")
+
+
+class _Null:
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        return False

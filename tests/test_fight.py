@@ -1,0 +1,192 @@
+"""``warpduel fight`` / ``warpduel eval`` on the CPU: tiny worlds, a few control steps per bout."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import torch
+
+from warpduel.bout import OBS_DIM, load_player, round_robin_pairs, run_bouts, bout_recording
+from warpduel.export.usd_bout import PLAYER_SCOPES, write_bout_usd
+from warpduel.policy import Policy, PolicyConfig
+
+DUR = "0.2"  # 6 control steps: CPU steps cost ~0.4 s each
+
+
+def _tiny_player(path, sport: str, seed: int):
+    torch.manual_seed(seed)
+    cfg = PolicyConfig.for_sport(sport, encoder_hidden=(8,), expert_hidden=(8,), value_hidden=(8,))
+    policy = Policy(OBS_DIM[sport], cfg)
+    torch.save({"format": "warpduel-player-1", "sport": sport, "obs_dim": OBS_DIM[sport],
+                "policy_config": cfg.to_dict(), "state_dict": policy.state_dict()}, path)
+    return str(path)
+
+
+@pytest.fixture(scope="module")
+def ckpts(tmp_path_factory):
+    d = tmp_path_factory.mktemp("players")
+    return {s: [_tiny_player(d / f"{s}_{k}.pt", s, k) for k in (1, 2)] for s in ("boxing", "fencing")}
+
+
+def _cli(args, capsys):
+    from warpduel.cli.main import run
+
+    old = sys.argv
+    sys.argv = ["warpduel", *args]
+    try:
+        with pytest.raises(SystemExit) as e:
+            run()
+    finally:
+        sys.argv = old
+    out = capsys.readouterr()
+    return e.value.code, out.out, out.err
+
+
+def _check_stage(path, body_q=None, players=2):
+    from pxr import Usd, UsdGeom
+
+    stage = Usd.Stage.Open(str(path))
+    assert UsdGeom.GetStageUpAxis(stage) == UsdGeom.Tokens.z
+    assert UsdGeom.GetStageMetersPerUnit(stage) == 1.0
+    assert stage.GetTimeCodesPerSecond() == 30.0
+    frames = int(stage.GetRootLayer().customLayerData["warpduel"]["frames"])
+    assert frames >= 2 and stage.GetEndTimeCode() == frames - 1
+    if body_q is not None:
+        assert body_q.shape[0] == frames
+    links = [c for c in stage.GetPrimAtPath(f"/World/{PLAYER_SCOPES[0]}").GetChildren() if c.IsA(UsdGeom.Xform)]
+    assert len(links) == 20
+    for p in range(players):
+        scope = stage.GetPrimAtPath(f"/World/{PLAYER_SCOPES[p]}")
+        xforms = [c for c in scope.GetChildren() if c.IsA(UsdGeom.Xform)]
+        assert [x.GetName() for x in xforms] == [x.GetName() for x in links]
+        for l, prim in enumerate(xforms):
+            ops = UsdGeom.Xformable(prim).GetOrderedXformOps()
+            t_op, o_op = ops[0], ops[1]
+            assert t_op.GetAttr().GetNumTimeSamples() == frames and o_op.GetAttr().GetNumTimeSamples() == frames
+            if body_q is not None:
+                for f in range(frames):
+                    t = np.array(t_op.Get(f))
+                    q = o_op.Get(f)
+                    q = np.array([*q.GetImaginary(), q.GetReal()])
+                    np.testing.assert_allclose(t, body_q[f, p, l, :3], atol=1e-6)
+                    np.testing.assert_allclose(q, body_q[f, p, l, 3:7], atol=1e-6)
+    return frames
+
+
+def test_boxing_bout_usd_and_determinism(tmp_path, ckpts, capsys):
+    red = load_player(ckpts["boxing"][0], "boxing")
+    blue = load_player("random", "boxing")
+    run = run_bouts("boxing", [red, blue], [(0, 1), (0, 1)], duration=0.2, seed=0, record=True)
+    assert len(run.bouts) == 2 and all(b.winner in ("red", "blue", "draw", "none") for b in run.bouts)
+    lib = write_bout_usd(bout_recording(run), tmp_path / "lib.usda")
+    _check_stage(lib, run.recording.body_q)
+
+    # the CLI, same seed: byte-identical; another seed: a different bout
+    a, b = tmp_path / "a.usda", tmp_path / "b.usda"
+    code, out, err = _cli(["fight", "--sport", "boxing", "--red", ckpts["boxing"][0], "--blue", "random",
+                           "--duration", DUR, "--bouts", "2", "--seed", "0", "--device", "cpu", "--export", str(a),
+                           "--json"], capsys)
+    assert code == 0, err
+    rows = [json.loads(line) for line in out.splitlines() if line.startswith("{")]
+    assert len(rows) == 2 and rows[0]["reasons"]
+    assert a.read_bytes() == lib.read_bytes()
+    code, out, err = _cli(["fight", "--sport", "boxing", "--red", ckpts["boxing"][0], "--blue", "random",
+                           "--duration", DUR, "--seed", "1", "--device", "cpu", "--export", str(b)], capsys)
+    assert code == 0, err
+    assert "winner" in out
+    assert b.read_bytes() != a.read_bytes()
+
+
+def test_fencing_fight_cli(tmp_path, ckpts, capsys):
+    usd, gif = tmp_path / "f.usda", tmp_path / "f.gif"
+    code, out, err = _cli(["fight", "--sport", "fencing", "--red", ckpts["fencing"][0], "--blue",
+                           ckpts["fencing"][1], "--duration", "1.0", "--device", "cpu", "--export", str(usd),
+                           "--preview", str(gif)], capsys)
+    assert code == 0, err
+    assert "winner" in out and usd.is_file() and gif.stat().st_size > 0
+    _check_stage(usd)
+
+
+def test_eval_consistent(tmp_path, ckpts, capsys):
+    png = tmp_path / "table.png"
+    code, out, err = _cli(["eval", "--sport", "boxing", *ckpts["boxing"], "--bouts", "2", "--duration", "0.1",
+                           "--device", "cpu", "-o", str(png), "--json"], capsys)
+    assert code == 0, err
+    d = json.loads(out.strip().splitlines()[-1])
+    assert len(d["names"]) == 3 and d["names"][-1] == "random"
+    w, dr, lo = np.array(d["wins"]), np.array(d["draws"]), np.array(d["losses"])
+    np.testing.assert_array_equal(w, lo.T)  # wins of A over B = losses of B to A
+    np.testing.assert_array_equal(dr, dr.T)
+    games = w + w.T + dr
+    assert (games[~np.eye(3, dtype=bool)] == 2).all() and np.all(np.diag(games) == 0)
+    assert len(d["elo"]) == 3 and all(l <= e <= h for l, e, h in zip(d["elo_low"], d["elo"], d["elo_high"]))
+    assert png.is_file()
+
+
+def test_round_robin_sides():
+    pairs, pairing = round_robin_pairs(3, 4)
+    assert len(pairs) == 12
+    assert pairs[:4] == [(0, 1), (0, 1), (1, 0), (1, 0)]
+    assert set(pairing) == {(0, 1), (0, 2), (1, 2)}
+
+
+def _bad_cases(tmp_path, ckpts):
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    os.chmod(ro, 0o555)
+    base = ["fight", "--sport", "boxing", "--red", "random", "--blue", "random", "--duration", DUR, "--device", "cpu"]
+    cases = {
+        "missing dir": base + ["--export", str(tmp_path / "nope" / "x.usda")],
+        "read-only dir": base + ["--export", str(ro / "x.usda")],
+        "bad extension": base + ["--export", str(tmp_path / "x.obj")],
+        "bad preview extension": base + ["--preview", str(tmp_path / "x.bmp")],
+        "other sport": ["fight", "--sport", "boxing", "--red", ckpts["fencing"][0], "--blue", "random",
+                        "--export", str(tmp_path / "x.usda")],
+        "zero duration": base[:-4] + ["--duration", "0", "--export", str(tmp_path / "x.usda")],
+        "negative duration": base[:-4] + ["--duration", "-1", "--export", str(tmp_path / "x.usda")],
+        "unknown red file": ["fight", "--sport", "boxing", "--red", str(tmp_path / "nope.pt"),
+                             "--export", str(tmp_path / "x.usda")],
+        "no shipped policy": ["fight", "--sport", "fencing", "--export", str(tmp_path / "x.usda")],
+        "eval other sport": ["eval", "--sport", "fencing", ckpts["boxing"][0], "-o", str(tmp_path / "t.png")],
+        "eval bad plot dir": ["eval", "--sport", "boxing", ckpts["boxing"][0], "-o", str(tmp_path / "no" / "t.png")],
+        "zero bouts": base + ["--bouts", "0"],
+    }
+    if os.geteuid() == 0:  # root writes into read-only directories: nothing to refuse
+        del cases["read-only dir"]
+    return ro, cases
+
+
+def test_bad_input_fails_before_simulation(tmp_path, ckpts, capsys, monkeypatch):
+    import warpduel.bout as bout
+
+    def boom(*a, **k):
+        raise AssertionError("simulated despite bad input")
+
+    monkeypatch.setattr(bout, "run_bouts", boom)
+    ro, cases = _bad_cases(tmp_path, ckpts)
+    try:
+        for name, args in cases.items():
+            code, out, err = _cli(args, capsys)
+            lines = [line for line in err.splitlines() if line.strip() and "CUDA" not in line]
+            assert code == 2, (name, code, out, err)
+            assert len(lines) == 1 and lines[0].startswith("warpduel error:"), (name, err)
+            assert "Traceback" not in err + out, name
+        assert sorted(p.name for p in tmp_path.iterdir() if p.is_file()) == []
+        assert list(ro.iterdir()) == []
+    finally:
+        os.chmod(ro, 0o755)
+
+
+def test_bad_input_subprocess(tmp_path):
+    """The installed console script: one stderr line, exit 2, no traceback, nothing written."""
+    out = tmp_path / "x.usda"
+    r = subprocess.run([sys.executable, "-m", "warpduel.cli", "fight", "--sport", "boxing", "--red", "random",
+                        "--blue", "random", "--duration", "-3", "--export", str(out)], capture_output=True, text=True)
+    lines = [line for line in r.stderr.splitlines() if line.strip() and "CUDA" not in line]
+    assert r.returncode == 2 and len(lines) == 1 and "duration" in lines[0]
+    assert "Traceback" not in r.stderr and not out.exists()

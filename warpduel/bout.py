@@ -1,0 +1,329 @@
+"""Running bouts between two players (checkpoints or the ``random`` baseline) and scoring them.
+
+``run_bouts`` simulates one world per bout, every world in one env: world w is bout w, played by
+``pairs[w] = (red player index, blue player index)`` into ``players``. Only each world's first
+episode counts (later auto-reset episodes are ignored); the bout's length is the sport's official
+match time unless ``duration`` shortens it (the env's time limit is set to it, so a bout that runs
+out of time ends with reason "time" exactly as a full-length one). World 0 can be recorded
+(link poses every control step, strike forces, touch events) for the USD exporter and previews.
+
+Everything that can be checked without simulating (player files, sport, duration) is checked by
+``load_player`` / ``check_duration`` so the CLI fails before building any world.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from warpduel.errors import WarpduelError
+
+RANDOM = "random"
+SIDES = ("red", "blue")
+PLAYER_FORMAT = "warpduel-player-1"
+OBS_DIM = {"boxing": 582, "fencing": 698}
+ACTION_DIM = 51
+RANDOM_ACTION_STD = 0.5  # the random baseline: clipped Gaussian actions, N(0, 0.5²) clipped to ±1
+_REASON = {1: "touch", 2: "draw", 4: "time", 8: "fall", 16: "stuck", 32: "out_of_arena", 64: "too_close",
+           128: "diverged"}
+_FALL = 8
+
+
+def sports() -> tuple[str, ...]:
+    return tuple(OBS_DIM)
+
+
+def check_sport(sport: str) -> str:
+    if sport not in OBS_DIM:
+        raise WarpduelError(f"unknown sport {sport!r}", hint="choose boxing or fencing")
+    return sport
+
+
+def official_length_s(sport: str) -> float:
+    from warpduel.envs.competition_config import BoxingConfig, FencingConfig
+
+    return BoxingConfig().match_s if check_sport(sport) == "boxing" else FencingConfig().bout_s
+
+
+def check_duration(duration: float | None, sport: str) -> float:
+    if duration is None:
+        return official_length_s(sport)
+    if not math.isfinite(duration) or duration <= 0:
+        raise WarpduelError(f"--duration must be a positive number of seconds, got {duration}")
+    return float(duration)
+
+
+def reason_names(mask: int) -> list[str]:
+    return [name for bit, name in _REASON.items() if int(mask) & bit]
+
+
+@dataclass
+class Player:
+    """A policy from a transfer checkpoint, or the random baseline (``policy is None``)."""
+
+    name: str
+    policy: torch.nn.Module | None = None
+    path: str | None = None
+
+    @property
+    def is_random(self) -> bool:
+        return self.policy is None
+
+
+def shipped_policy(sport: str, side: str, root: Path | None = None) -> Path:
+    from warpduel.config import asset_path
+
+    root = root if root is not None else Path(asset_path("boxer.usda")).parent.parent / "policies"
+    return root / f"{sport}_{side}.pt"
+
+
+def load_player(spec: str, sport: str, name: str | None = None) -> Player:
+    """``random`` or a ``player_*.pt`` checkpoint written by ``warpduel transfer`` for ``sport``."""
+    check_sport(sport)
+    if spec == RANDOM:
+        return Player(name or RANDOM)
+    path = Path(spec)
+    if not path.is_file():
+        raise WarpduelError(f"{path}: player checkpoint not found",
+                            hint="pass a checkpoints/player_*.pt from `warpduel transfer`, or `random`")
+    try:
+        ckpt = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as e:
+        raise WarpduelError(f"{path}: not a readable player checkpoint ({type(e).__name__})") from None
+    if not isinstance(ckpt, dict) or ckpt.get("format") != PLAYER_FORMAT:
+        raise WarpduelError(f"{path}: not a warpduel player checkpoint (format {PLAYER_FORMAT!r})",
+                            hint="pass a checkpoints/player_*.pt from `warpduel transfer`")
+    if ckpt.get("sport") != sport:
+        raise WarpduelError(f"{path}: a {ckpt.get('sport')} player, not {sport}",
+                            hint=f"use a checkpoint trained with `warpduel transfer --sport {sport}`")
+    if int(ckpt.get("obs_dim", -1)) != OBS_DIM[sport]:
+        raise WarpduelError(f"{path}: observation size {ckpt.get('obs_dim')} does not match {sport}'s "
+                            f"{OBS_DIM[sport]}")
+    from warpduel.policy import Policy, PolicyConfig
+
+    try:
+        policy = Policy(int(ckpt["obs_dim"]), PolicyConfig.from_dict(ckpt["policy_config"]))
+        policy.load_state_dict(ckpt["state_dict"])
+    except WarpduelError:
+        raise
+    except Exception as e:
+        raise WarpduelError(f"{path}: policy does not load ({type(e).__name__}: {str(e).splitlines()[0]})") from None
+    if policy.cfg.action_dim != ACTION_DIM:
+        raise WarpduelError(f"{path}: action size {policy.cfg.action_dim}, expected {ACTION_DIM}")
+    policy.eval()
+    return Player(name or path.stem, policy, str(path))
+
+
+@dataclass
+class BoutResult:
+    """One world's first episode."""
+
+    world: int
+    red: str
+    blue: str
+    winner: str  # "red", "blue", "draw" or "none" (ended without a result, e.g. a fencing penalty)
+    reasons: list[str]
+    end_s: float
+    steps: int
+    damage: list[float]  # dealt by red, blue
+    touches: list[list[float]]  # times (s) of each player's touches
+    fell: list[bool]
+
+    def as_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+    @property
+    def summary(self) -> str:
+        why = ", ".join(self.reasons) or "unfinished"
+        return f"{self.winner} ({why})" if self.winner in SIDES else f"{self.winner} ({why})"
+
+
+@dataclass
+class Recording:
+    """World 0 of a run: what the USD exporter and the previews need."""
+
+    body_q: np.ndarray  # (frames, 2, links, 7)
+    strike_force: np.ndarray  # (frames, 2)
+    events: list[dict] = field(default_factory=list)
+    fps: float = 30.0
+
+
+@dataclass
+class RunResult:
+    sport: str
+    duration_s: float
+    seed: int
+    bouts: list[BoutResult]
+    recording: Recording | None
+    link_names: tuple[str, ...]
+    character: Path
+    arena: Path
+
+    def rates(self) -> dict:
+        n = max(len(self.bouts), 1)
+        count = {k: sum(b.winner == k for b in self.bouts) for k in ("red", "blue", "draw", "none")}
+        return {"bouts": len(self.bouts), **{f"{k}_wins" if k in SIDES else k: v for k, v in count.items()},
+                **{f"{k}_rate": v / n for k, v in count.items()}}
+
+
+def competition_config(sport: str, duration: float):
+    from warpduel.envs.competition_config import BoxingConfig, FencingConfig
+
+    if sport == "boxing":
+        return BoxingConfig(match_s=duration)
+    return FencingConfig(bout_s=duration)
+
+
+def run_bouts(sport: str, players: list[Player], pairs: list[tuple[int, int]], *, duration: float | None = None,
+              seed: int = 0, device: str = "cpu", record: bool = False, env=None) -> RunResult:
+    """Play ``len(pairs)`` bouts in parallel worlds; see the module docstring."""
+    from warpduel.envs.factory import make_competition_env
+
+    check_sport(sport)
+    duration = check_duration(duration, sport)
+    if not pairs:
+        raise WarpduelError("no bouts to run")
+    E = len(pairs)
+    torch.manual_seed(seed)
+    if env is None:
+        env = make_competition_env(sport, E, device=device, seed=seed, config=competition_config(sport, duration))
+    dev = torch.device(device)
+    world = env.world
+    max_steps = env.steps_of(duration) + 2  # the env truncates at duration; a margin for safety
+    gen = torch.Generator(device=dev)
+    gen.manual_seed(int(seed) * 7919 + 17)
+    pair_t = torch.tensor(pairs, dtype=torch.long, device=dev)  # (E, 2)
+    # (player, side) -> world indices and the recurrent state ω̂ of those rows
+    groups = []
+    for k, pl in enumerate(players):
+        for side in (0, 1):
+            idx = torch.nonzero(pair_t[:, side] == k).flatten()
+            if len(idx):
+                pl_policy = pl.policy.to(dev) if pl.policy is not None else None
+                state = pl_policy.initial_state(len(idx), dev) if pl_policy is not None else None
+                groups.append([pl_policy, side, idx, state])
+
+    obs = env.reset()
+    done = np.zeros(E, bool)
+    winner = np.full(E, -1, np.int64)
+    reason = np.zeros(E, np.int64)
+    end_step = np.zeros(E, np.int64)
+    damage = np.zeros((E, 2))
+    touches = [[[], []] for _ in range(E)]
+    fell = np.zeros((E, 2), bool)
+    views = world.torch_views()
+    frames, forces, events = [], [], []
+    if record:
+        frames.append(world.link_poses()[0].copy())
+        forces.append(np.zeros(2, np.float32))
+    dt = float(env.dt)
+    for t in range(1, max_steps + 1):
+        actions = torch.zeros((E, 2, ACTION_DIM), device=dev)
+        for g in groups:
+            policy, side, idx, state = g
+            o = obs[idx, side]
+            if policy is None:
+                a = torch.randn((len(idx), ACTION_DIM), generator=gen, device=dev) * RANDOM_ACTION_STD
+                a = a.clamp(-1.0, 1.0)
+            else:
+                out = policy.act(o, state, deterministic=True)
+                a, g[3] = out.actions, out.omega_hat
+            actions[idx, side] = a
+        # force of this step, read after the step but before the auto-reset would zero it: the
+        # env restarts inside step(), so keep the judge's damage as the fallback for finished worlds
+        obs, _, term, trunc, info = env.step(actions)
+        touch = info["touch"].cpu().numpy().astype(bool)
+        dmg = info["damage"].cpu().numpy().astype(np.float64)
+        force = views["strike_force"].cpu().numpy().reshape(E, 2).astype(np.float64)
+        fin = (term | trunc).cpu().numpy().astype(bool)
+        win = info["winner"].cpu().numpy()
+        rea = info["reason"].cpu().numpy()
+        pen = info["reward_terms"][..., 4].cpu().numpy() if "reward_terms" in info else np.zeros((E, 2))
+        live = ~done
+        for e in np.nonzero(live)[0]:
+            damage[e] += dmg[e]
+            for p in (0, 1):
+                if touch[e, p]:
+                    touches[e][p].append(round(t * dt, 6))
+                    if record and e == 0:
+                        f = force[e, p] if force[e, p] > 0 else dmg[e, p]
+                        events.append({"kind": "touch", "time": round(t * dt, 6), "frame": t, "player": SIDES[p],
+                                       "force": float(f)})
+            if fin[e]:
+                done[e] = True
+                winner[e], reason[e], end_step[e] = int(win[e]), int(rea[e]), t
+                if int(rea[e]) & _FALL:
+                    fell[e] = pen[e] != 0 if np.any(pen[e] != 0) else [True, True]
+        if record and live[0] and not done[0]:
+            frames.append(world.link_poses()[0].copy())
+            forces.append(force[0].astype(np.float32))
+        # ω̂ back to uniform where an episode ended (later episodes are ignored, but keep it sane)
+        fin_t = torch.as_tensor(fin, device=dev)
+        for g in groups:
+            if g[0] is not None:
+                g[3] = g[0].reset_state(g[3], fin_t[g[2]])
+        if done.all():
+            break
+    end_step[~done] = max_steps
+    names = [p.name for p in players]
+    bouts = []
+    for e in range(E):
+        w = int(winner[e])
+        wname = {0: "red", 1: "blue", 2: "draw"}.get(w, "none")
+        bouts.append(BoutResult(world=e, red=names[pairs[e][0]], blue=names[pairs[e][1]], winner=wname,
+                                reasons=reason_names(reason[e]), end_s=round(float(end_step[e]) * dt, 6),
+                                steps=int(end_step[e]), damage=[round(float(x), 6) for x in damage[e]],
+                                touches=touches[e], fell=[bool(x) for x in fell[e]]))
+    rec = None
+    if record:
+        rec = Recording(np.stack(frames).astype(np.float32), np.stack(forces).astype(np.float32), events,
+                        fps=round(1.0 / dt, 6))
+    return RunResult(sport, duration, seed, bouts, rec, tuple(world.layout.link_names),
+                     Path(world.sport.character_path()), Path(world.sport.arena_path()))
+
+
+def bout_recording(run: RunResult):
+    """World 0 of ``run`` as the USD exporter's BoutRecording."""
+    from warpduel.export.usd_bout import BoutRecording
+
+    if run.recording is None:
+        raise ValueError("run_bouts(..., record=True) records world 0")
+    b = run.bouts[0]
+    result = {"winner": b.winner, "reason": ",".join(b.reasons), "end_s": b.end_s, "red": b.red, "blue": b.blue,
+              "damage_red": b.damage[0], "damage_blue": b.damage[1], "seed": int(run.seed),
+              "duration_s": float(run.duration_s)}
+    return BoutRecording(sport=run.sport, character=run.character, arena=run.arena, link_names=run.link_names,
+                         body_q=run.recording.body_q, strike_force=run.recording.strike_force,
+                         fps=run.recording.fps, result=result, events=list(run.recording.events))
+
+
+def round_robin_pairs(n_players: int, bouts: int) -> tuple[list[tuple[int, int]], list[tuple[int, int]]]:
+    """Every unordered pairing i < j, ``bouts`` worlds each: the first half i red, the rest j red.
+
+    Returns (pairs per world as (red, blue), the (i, j) pairing of each world)."""
+    pairs, pairing = [], []
+    for i in range(n_players):
+        for j in range(i + 1, n_players):
+            for b in range(bouts):
+                pairs.append((i, j) if b < (bouts + 1) // 2 else (j, i))
+                pairing.append((i, j))
+    return pairs, pairing
+
+
+def tournament_table(names: list[str], run: RunResult, pairs, pairing):
+    """W/D/L table of a round robin; a bout with no result counts as a draw."""
+    from warpduel.tournament import Table
+
+    table = Table.empty(names)
+    for b, (red, blue), (i, j) in zip(run.bouts, pairs, pairing):
+        if b.winner in SIDES:
+            won = red if b.winner == "red" else blue
+            table.add(i, j, int(won == i), int(won == j), 0)
+        else:
+            table.add(i, j, 0, 0, 1)
+    return table
