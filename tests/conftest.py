@@ -5,12 +5,23 @@ from __future__ import annotations
 import dataclasses
 
 import pytest
+import torch
 import warp as wp
 
 wp.config.quiet = True
 
 from warpduel.config import BOXING, FENCING, WorldConfig  # noqa: E402
 from warpduel.world import DuelWorld  # noqa: E402
+
+@pytest.fixture(autouse=True, scope="session")
+def _one_torch_thread():
+    """Tiny networks on a 2-core machine: one intra-op thread is as fast, and immune to the 20×
+    slowdowns seen when another process takes a core and torch's threads wait at every op."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)
+
 
 # Close enough that a straight arm (boxing) or a levelled blade (fencing) reaches the opponent.
 PUNCH_DISTANCE = 0.65

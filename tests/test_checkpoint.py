@@ -14,16 +14,6 @@ from warpduel.learn.checkpoint import capture_rng, load_checkpoint, read_checkpo
 from warpduel.learn.toy_env import ToyConfig, ToyReachEnv
 from warpduel.policy import Policy, PolicyConfig
 
-@pytest.fixture(autouse=True, scope="module")
-def _one_torch_thread():
-    """Tiny networks: one intra-op thread is as fast, and immune to the 20× slowdowns seen when
-    another process takes a core and torch's threads wait for each other at every op."""
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
-
-
 POLICY = PolicyConfig(
     num_experts=3, body_dim=4, action_dim=2, encoder_hidden=(32,), expert_hidden=(32,), value_hidden=(32,)
 )

@@ -11,16 +11,6 @@ from warpduel.errors import WarpduelError
 from warpduel.learn.normalizer import Moments, RunningNormalizer
 from warpduel.policy import Policy, PolicyConfig
 
-@pytest.fixture(autouse=True, scope="module")
-def _one_torch_thread():
-    """Tiny networks: one intra-op thread is as fast, and immune to the 20× slowdowns seen when
-    another process takes a core and torch's threads wait for each other at every op."""
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
-
-
 CFG = PolicyConfig(
     num_experts=4, body_dim=10, action_dim=3, encoder_hidden=(16, 16), expert_hidden=(8, 8), value_hidden=(16,)
 )

@@ -38,7 +38,6 @@ def _params(run_dir):
 
 
 def test_resume_is_exact(clip_file, tmp_path):
-    torch.set_num_threads(1)
     straight = tmp_path / "straight"
     pretrain(_cfg(clip_file, 4), straight)
     split = tmp_path / "split"

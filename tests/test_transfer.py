@@ -27,7 +27,6 @@ def _decoder(tmp_path, sport):
 
 @pytest.mark.parametrize("sport", ["boxing", "fencing"])
 def test_transfer_smoke_and_frozen_decoder(sport, tmp_path):
-    torch.set_num_threads(1)
     path, imitation = _decoder(tmp_path, sport)
     cfg = TransferConfig(sport=sport, source=str(path), worlds=2, iterations=2, seed=1, checkpoint_every=1,
                          ppo=PPOConfig(samples_per_iter=32, minibatch_size=16, epochs=1, lr=1e-3))
@@ -43,7 +42,6 @@ def test_transfer_smoke_and_frozen_decoder(sport, tmp_path):
 
 
 def test_e2e_schedule_trains_the_decoder(tmp_path):
-    torch.set_num_threads(1)
     path, imitation = _decoder(tmp_path, "boxing")
     cfg = TransferConfig(sport="boxing", source=str(path), worlds=2, iterations=1, checkpoint_every=1,
                          shared_policy=True, schedule=TransferSchedule("e2e"),

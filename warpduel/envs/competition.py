@@ -57,6 +57,7 @@ import warp as wp
 
 from warpduel.config import SimConfig, SportConfig, WorldConfig, sport_config
 from warpduel.envs.competition_config import CompetitionConfig
+from warpduel.envs.state import arrays_state, load_arrays
 from warpduel.errors import AssetError, WarpduelError
 from warpduel.kernels import competition as K
 from warpduel.world import FREE_DOFS, DuelWorld
@@ -392,7 +393,7 @@ class CompetitionEnv:
               "_base_qd", "_tot_stats", "_tot_terms", "_tot_misc")
 
     def state_dict(self) -> dict[str, Any]:
-        state = {name[1:]: torch.from_numpy(getattr(self, name).numpy().copy()) for name in self._STATE}
+        state = arrays_state(self, self._STATE)
         state["world"] = self.world.state_dict()
         if self.library is not None:
             state["library_seed"] = int(self.library.seed)
@@ -400,13 +401,7 @@ class CompetitionEnv:
         return state
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
-        for name in self._STATE:
-            arr = getattr(self, name)
-            src = np.ascontiguousarray(state[name[1:]].cpu().numpy())
-            if src.shape != tuple(arr.shape):
-                raise WarpduelError(f"saved env state {name[1:]} has shape {src.shape}, expected {tuple(arr.shape)}",
-                                    hint="resume with the same --worlds")
-            arr.assign(wp.array(src, dtype=arr.dtype, device=self.wp_device))
+        load_arrays(self, self._STATE, state, self.wp_device)
         self.world.load_state_dict(state["world"])
         if self.library is not None and "library_counter" in state:
             self.library.seed = int(state["library_seed"])

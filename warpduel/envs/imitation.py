@@ -23,6 +23,7 @@ import warp as wp
 from warpduel.config import SimConfig, SportConfig, WorldConfig, sport_config
 from warpduel.envs.imitation_config import ImitationRewardConfig
 from warpduel.envs.imitation_reward import ImitationReward
+from warpduel.envs.state import arrays_state, load_arrays
 from warpduel.kernels import imitation_env as K
 from warpduel.motion.clip import Clip
 from warpduel.motion.library import MotionLibrary
@@ -158,22 +159,14 @@ class ImitationEnv:
     _STATE = ("_clip", "_time", "_steps", "_history", "_obs")
 
     def state_dict(self) -> dict[str, Any]:
-        state = {name[1:]: torch.from_numpy(getattr(self, name).numpy().copy()) for name in self._STATE}
+        state = arrays_state(self, self._STATE)
         state["world"] = self.world.state_dict()
         state["library_seed"] = int(self.library.seed)
         state["library_counter"] = torch.from_numpy(self.library._counter.numpy().copy())
         return state
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
-        for name in self._STATE:
-            arr = getattr(self, name)
-            src = np.ascontiguousarray(state[name[1:]].cpu().numpy())
-            if src.shape != tuple(arr.shape):
-                from warpduel.errors import WarpduelError
-
-                raise WarpduelError(f"saved env state {name[1:]} has shape {src.shape}, expected {tuple(arr.shape)}",
-                                    hint="resume with the same --worlds")
-            arr.assign(wp.array(src, dtype=arr.dtype, device=self.wp_device))
+        load_arrays(self, self._STATE, state, self.wp_device)
         self.world.load_state_dict(state["world"])
         self.library.seed = int(state["library_seed"])
         self.library._counter.assign(wp.array(state["library_counter"].cpu().numpy(), dtype=self.library._counter.dtype,

@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from warpduel.errors import WarpduelError
+from warpduel.export.usd_bout import check_writable_dir
 
 SUFFIXES = (".png", ".gif", ".mp4")
 COLOURS = ("#cc1f1a", "#1a40cc")
@@ -40,12 +41,7 @@ def check_preview_path(path: Path) -> Path:
         raise WarpduelError(f"{path}: unknown preview extension {path.suffix!r}", hint=f"use one of {', '.join(SUFFIXES)}")
     if suffix == ".mp4" and not _have_ffmpeg():
         raise WarpduelError(f"{path}: mp4 previews need imageio-ffmpeg", hint="pip install imageio-ffmpeg, or use .gif")
-    parent = path.parent if str(path.parent) else Path(".")
-    if not parent.is_dir():
-        raise WarpduelError(f"{path}: directory {parent} does not exist")
-    if not os.access(parent, os.W_OK):
-        raise WarpduelError(f"{path}: directory {parent} is not writable")
-    return path
+    return check_writable_dir(path)
 
 
 def _project(body_q: np.ndarray) -> np.ndarray:

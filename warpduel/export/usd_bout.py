@@ -55,6 +55,11 @@ def check_export_path(path: Path, suffixes=(".usd", ".usda", ".usdc")) -> Path:
     if path.suffix.lower() not in suffixes:
         raise WarpduelError(f"{path}: unknown export extension {path.suffix!r}",
                             hint=f"use one of {', '.join(suffixes)}")
+    return check_writable_dir(path)
+
+
+def check_writable_dir(path: Path) -> Path:
+    """``path`` can be created: its directory exists and is writable (checked before simulating)."""
     parent = path.parent if str(path.parent) else Path(".")
     if not parent.is_dir():
         raise WarpduelError(f"{path}: directory {parent} does not exist")
