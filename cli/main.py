@@ -82,7 +82,8 @@ def _check_device(device: str) -> str:
 @app.command()
 def bench(
     sport: str = typer.Option("boxing", help="boxing or fencing."),
-    worlds: str = typer.Option("1024,4096,8192", help="Comma-separated world counts (each world holds two players)."),
+    worlds: Optional[str] = typer.Option(None, help="Comma-separated world counts, two players each "
+                                         "(default: 1024,4096,8192 on a GPU, 2,8 on the CPU)."),
     device: Optional[str] = typer.Option(None, help="cpu or cuda:N (default: the GPU when present, else cpu)."),
     steps: int = typer.Option(0, help="Timed control steps per measurement (default: 200 on GPU, 5 on CPU)."),
     character: Optional[Path] = typer.Option(
@@ -111,8 +112,8 @@ def bench(
     if character is not None:
         inspect_character(character)  # fail fast, before any compile
         sport_cfg = dataclasses.replace(sport_cfg, character=str(character))
-    counts = _parse_worlds(worlds)
     device = _check_device(device or _default_device())
+    counts = _parse_worlds(worlds or ("1024,4096,8192" if device.startswith("cuda") else "2,8"))
     steps = steps or (200 if device.startswith("cuda") else 5)
     if steps < 1:
         raise WarpduelError("--steps must be positive")
