@@ -10,17 +10,16 @@ Under torchrun each rank simulates its own worlds (seeded seed + rank) and write
 from __future__ import annotations
 
 import dataclasses
-import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
-import torch
 
 from warpduel.config import SimConfig, read_toml, replace_from_mapping, sport_config
 from warpduel.envs.imitation import ImitationConfig, ImitationEnv
 from warpduel.errors import WarpduelError
 from warpduel.learn.config import PPOConfig
+from warpduel.learn.loop import run_iterations
 from warpduel.learn.rundir import RunDir, config_to_dict
 from warpduel.policy import Policy, PolicyConfig
 
@@ -132,35 +131,25 @@ def pretrain(cfg: PretrainConfig, run_dir: str | Path, *, device: str = "cpu", r
     elif run is not None:
         run.write_config(cfg)
     samples_per_iter = trainer.buffer.steps * env.num_envs * ctx.world_size
-    metrics: dict = {}
+
+    def add_metrics(metrics: dict) -> None:
+        metrics.update(env.consume_reward_terms())
+        usage = trainer.buffer.omega_prev.mean(dim=(0, 1))
+        comm.all_reduce_mean_(usage)
+        metrics.update({f"expert_{i}": float(u) for i, u in enumerate(usage)})
+        metrics["mean_reward"] = metrics.get("reward_mean", float("nan"))
+
+    def save_extra() -> None:
+        if ctx.rank == 0:
+            trainer.save(ckpt_dir / f"iter_{trainer.iteration:06d}.pt", config=config_to_dict(cfg))
+            policy.save_decoder(ckpt_dir / "decoder.pt", meta={"sport": cfg.sport, "iteration": trainer.iteration})
+
     try:
-        while trainer.iteration < cfg.iterations:
-            t0 = time.perf_counter()
-            metrics = trainer.train_iteration()
-            if env.device.type == "cuda":
-                torch.cuda.synchronize(env.device)
-            elapsed = time.perf_counter() - t0
-            metrics.update(env.consume_reward_terms())
-            usage = trainer.buffer.omega_prev.mean(dim=(0, 1))
-            comm.all_reduce_mean_(usage)
-            metrics.update({f"expert_{i}": float(u) for i, u in enumerate(usage)})
-            metrics["samples"] = float(trainer.iteration * samples_per_iter)
-            metrics["samples_per_s"] = samples_per_iter / elapsed
-            metrics["mean_reward"] = metrics.get("reward_mean", float("nan"))
-            if trainer.iteration % cfg.checkpoint_every == 0 or trainer.iteration == cfg.iterations:
-                trainer.save(latest, config=config_to_dict(cfg))
-                if ctx.rank == 0:
-                    trainer.save(ckpt_dir / f"iter_{trainer.iteration:06d}.pt", config=config_to_dict(cfg))
-                    policy.save_decoder(ckpt_dir / "decoder.pt",
-                                        meta={"sport": cfg.sport, "iteration": trainer.iteration})
-            if run is not None:
-                run.log(trainer.iteration, metrics)
-            if on_iteration is not None and ctx.rank == 0:
-                on_iteration(trainer.iteration, metrics)
-    except KeyboardInterrupt:
-        # Ctrl-C: keep what was learnt. The iteration in progress is dropped; --resume redoes it.
-        trainer.save(latest, config=config_to_dict(cfg))
-        raise
+        metrics = run_iterations(
+            trainer, total=cfg.iterations, samples_per_iter=samples_per_iter, checkpoint_every=cfg.checkpoint_every,
+            device=env.device, save_latest=lambda: trainer.save(latest, config=config_to_dict(cfg)),
+            save_extra=save_extra, extra_metrics=add_metrics, log=run.log if run is not None else None,
+            on_iteration=on_iteration if ctx.rank == 0 else None)
     finally:
         if run is not None:
             run.close()

@@ -6,7 +6,6 @@ the Enc-only / e2e / alternating schedule. Run directories and checkpoints as in
 from __future__ import annotations
 
 import dataclasses
-import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
@@ -17,6 +16,7 @@ from warpduel.config import SimConfig, load_toml, sport_config
 from warpduel.errors import WarpduelError
 from warpduel.learn.checkpoint import atomic_torch_save
 from warpduel.learn.config import PPOConfig
+from warpduel.learn.loop import run_iterations
 from warpduel.learn.rundir import RunDir, config_to_dict
 from warpduel.learn.schedule import TransferSchedule
 from warpduel.policy import DECODER_FORMAT, Policy, PolicyConfig
@@ -146,31 +146,20 @@ def transfer(cfg: TransferConfig, run_dir: str | Path, *, device: str = "cpu", r
     elif run is not None:
         run.write_config(cfg)
     samples_per_iter = trainer.steps * env.num_envs * 2 * ctx.world_size
-    metrics: dict = {}
+
+    def save_players() -> None:
+        if ctx.rank == 0:
+            for name, policy in zip(trainer.names(), policies):
+                atomic_torch_save({"format": "warpduel-player-1", "sport": cfg.sport, "obs_dim": env.obs_dim,
+                                   "policy_config": policy.cfg.to_dict(), "state_dict": policy.state_dict()},
+                                  ckpt_dir / f"player_{name}.pt")
+
     try:
-        while trainer.iteration < cfg.iterations:
-            t0 = time.perf_counter()
-            metrics = trainer.train_iteration()
-            if env.device.type == "cuda":
-                torch.cuda.synchronize(env.device)
-            metrics["samples"] = float(trainer.iteration * samples_per_iter)
-            metrics["samples_per_s"] = samples_per_iter / (time.perf_counter() - t0)
-            metrics.update(env.consume_stats())
-            if trainer.iteration % cfg.checkpoint_every == 0 or trainer.iteration == cfg.iterations:
-                trainer.save(latest, config=config_to_dict(cfg))
-                if ctx.rank == 0:
-                    for name, policy in zip(trainer.names(), policies):
-                        atomic_torch_save({"format": "warpduel-player-1", "sport": cfg.sport, "obs_dim": env.obs_dim,
-                                    "policy_config": policy.cfg.to_dict(), "state_dict": policy.state_dict()},
-                                   ckpt_dir / f"player_{name}.pt")
-            if run is not None:
-                run.log(trainer.iteration, metrics)
-            if on_iteration is not None and ctx.rank == 0:
-                on_iteration(trainer.iteration, metrics)
-    except KeyboardInterrupt:
-        # Ctrl-C: keep what was learnt. The iteration in progress is dropped; --resume redoes it.
-        trainer.save(latest, config=config_to_dict(cfg))
-        raise
+        metrics = run_iterations(
+            trainer, total=cfg.iterations, samples_per_iter=samples_per_iter, checkpoint_every=cfg.checkpoint_every,
+            device=env.device, save_latest=lambda: trainer.save(latest, config=config_to_dict(cfg)),
+            save_extra=save_players, extra_metrics=lambda m: m.update(env.consume_stats()),
+            log=run.log if run is not None else None, on_iteration=on_iteration if ctx.rank == 0 else None)
     finally:
         if run is not None:
             run.close()
