@@ -88,6 +88,19 @@ def test_cli_bad_values_fail_before_simulating(tmp_path):
     res = _cli("pretrain", "--motion", str(tmp_path / "missing.bvh"), "--worlds", "2", "--device", "cpu",
                "--run-dir", str(tmp_path / "r2"))
     assert res.returncode == 2 and "missing.bvh" in res.stderr and "Traceback" not in res.stderr
+    assert not (tmp_path / "r2").exists()
+
+
+def test_bad_motion_leaves_no_run_directory(tmp_path):
+    bad = tmp_path / "bad.bvh"
+    bad.write_text("garbage")
+    with pytest.raises(WarpduelError, match="bad.bvh:1"):
+        pretrain(PretrainConfig(worlds=2, iterations=1, motion=(str(bad),)), tmp_path / "run")
+    assert not (tmp_path / "run").exists()  # a corrected retry needs no --resume or cleanup
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    with pytest.raises(WarpduelError, match="no .bvh, .amc or .npz"):
+        pretrain(PretrainConfig(worlds=2, iterations=1, motion=(str(empty),)), tmp_path / "run")
     _ = dataclasses
 
 

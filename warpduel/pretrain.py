@@ -111,12 +111,14 @@ def pretrain(cfg: PretrainConfig, run_dir: str | Path, *, device: str = "cpu", r
         # a resumed run keeps every saved setting; only the iteration budget may grow
         cfg = dataclasses.replace(saved, iterations=cfg.iterations)
     cfg = cfg.resolved()
-    run = RunDir(run_path, resume=resume, tensorboard=ctx.rank == 0) if ctx.rank == 0 else None
-    comm.barrier()
+    RunDir.check(run_path, resume)
     seed_everything(rank_seed(cfg.seed, ctx.rank))
     clips = load_motion(cfg)
     env = ImitationEnv(clips, cfg.sport, num_envs=cfg.worlds, device=str(ctx.device), seed=rank_seed(cfg.seed, ctx.rank),
                        sim=cfg.sim, config=cfg.imitation)
+    # created only once motion and worlds are good, so a failed start leaves nothing behind
+    run = RunDir(run_path, resume=resume, tensorboard=ctx.rank == 0) if ctx.rank == 0 else None
+    comm.barrier()
     policy_cfg = dataclasses.replace(cfg.policy, body_dim=env.body_dim, action_dim=env.action_dim)
     policy = Policy(env.obs_dim, policy_cfg).to(env.device)
     trainer = Trainer(env, policy, cfg.ppo, seed=cfg.seed, comm=comm)

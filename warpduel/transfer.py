@@ -126,11 +126,13 @@ def transfer(cfg: TransferConfig, run_dir: str | Path, *, device: str = "cpu", r
     check_decoder(cfg.sport, decoder_path, decoder)  # before anything is written or simulated
     ctx = init_distributed(device=device)
     comm = Communicator()
-    run = RunDir(run_path, resume=resume, tensorboard=ctx.rank == 0) if ctx.rank == 0 else None
-    comm.barrier()
+    RunDir.check(run_path, resume)
     seed_everything(rank_seed(cfg.seed, ctx.rank))
     env = make_competition_env(cfg.sport, num_envs=cfg.worlds, device=str(ctx.device),
                                seed=rank_seed(cfg.seed, ctx.rank), sim=cfg.sim)
+    # created only once the worlds are built, so a failed start leaves nothing behind
+    run = RunDir(run_path, resume=resume, tensorboard=ctx.rank == 0) if ctx.rank == 0 else None
+    comm.barrier()
     n_policies = 1 if cfg.shared_policy else 2
     policies = [build_player_policy(cfg.sport, env.obs_dim, env.body_dim, env.action_dim, decoder_path, decoder,
                                     env.device) for _ in range(n_policies)]

@@ -40,19 +40,25 @@ class RunDir:
     def __init__(self, path: str | Path, resume: bool = False, tensorboard: bool = True):
         self.path = Path(path)
         self.checkpoints = self.path / "checkpoints"
-        if resume:
-            if not (self.path / "config.toml").is_file():
-                raise WarpduelError(f"{self.path}: nothing to resume (no config.toml)",
-                                    hint="drop --resume to start a new run")
-        elif self.path.exists() and any(self.path.iterdir()):
-            raise WarpduelError(f"{self.path}: run directory already holds a run",
-                                hint="pass --resume to continue it, or choose another --run-dir")
+        self.check(self.path, resume)
         self.checkpoints.mkdir(parents=True, exist_ok=True)
         self._writer = None
         if tensorboard:
             from torch.utils.tensorboard import SummaryWriter
 
             self._writer = SummaryWriter(log_dir=str(self.path / "tb"))
+
+    @staticmethod
+    def check(path: Path, resume: bool) -> None:
+        """Fail before any work if the directory cannot be used this way; creates nothing."""
+        path = Path(path)
+        if resume:
+            if not (path / "config.toml").is_file():
+                raise WarpduelError(f"{path}: nothing to resume (no config.toml)",
+                                    hint="drop --resume to start a new run")
+        elif path.exists() and (not path.is_dir() or any(path.iterdir())):
+            raise WarpduelError(f"{path}: run directory already holds a run",
+                                hint="pass --resume to continue it, or choose another --run-dir")
 
     def write_config(self, cfg: Any) -> Path:
         target = self.path / "config.toml"
