@@ -19,7 +19,7 @@ from warpduel.config import SimConfig, read_toml, replace_from_mapping, sport_co
 from warpduel.envs.imitation import ImitationConfig, ImitationEnv
 from warpduel.errors import WarpduelError
 from warpduel.learn.config import PPOConfig
-from warpduel.learn.loop import run_iterations
+from warpduel.learn.loop import latest_checkpoint, run_iterations, start_or_resume
 from warpduel.learn.rundir import RunDir, config_to_dict
 from warpduel.policy import Policy, PolicyConfig
 
@@ -92,10 +92,6 @@ class PretrainResult:
     last_metrics: dict
 
 
-def _checkpoint_names(rank: int, world_size: int) -> str:
-    return "latest.pt" if world_size == 1 else f"latest.rank{rank}.pt"
-
-
 def pretrain(cfg: PretrainConfig, run_dir: str | Path, *, device: str = "cpu", resume: bool = False,
              on_iteration: Callable[[int, dict], None] | None = None) -> PretrainResult:
     from warpduel.learn.distributed import Communicator, init_distributed, rank_seed, seed_everything
@@ -123,15 +119,8 @@ def pretrain(cfg: PretrainConfig, run_dir: str | Path, *, device: str = "cpu", r
     policy = Policy(env.obs_dim, policy_cfg).to(env.device)
     trainer = Trainer(env, policy, cfg.ppo, seed=cfg.seed, comm=comm)
     ckpt_dir = run_path / "checkpoints"
-    latest = ckpt_dir / _checkpoint_names(ctx.rank, ctx.world_size)
-    if resume:
-        if not latest.is_file():
-            raise WarpduelError(f"{latest}: no checkpoint to resume from")
-        trainer.load(latest)
-        if run is not None:
-            run.truncate_metrics(trainer.iteration)
-    elif run is not None:
-        run.write_config(cfg)
+    latest = latest_checkpoint(ckpt_dir, ctx.rank, ctx.world_size)
+    start_or_resume(trainer, run, latest, resume, cfg)
     samples_per_iter = trainer.buffer.steps * env.num_envs * ctx.world_size
 
     def add_metrics(metrics: dict) -> None:

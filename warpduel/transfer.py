@@ -16,7 +16,7 @@ from warpduel.config import SimConfig, load_toml, sport_config
 from warpduel.errors import WarpduelError
 from warpduel.learn.checkpoint import atomic_torch_save
 from warpduel.learn.config import PPOConfig
-from warpduel.learn.loop import run_iterations
+from warpduel.learn.loop import latest_checkpoint, run_iterations, start_or_resume
 from warpduel.learn.rundir import RunDir, config_to_dict
 from warpduel.learn.schedule import TransferSchedule
 from warpduel.policy import DECODER_FORMAT, Policy, PolicyConfig
@@ -138,15 +138,8 @@ def transfer(cfg: TransferConfig, run_dir: str | Path, *, device: str = "cpu", r
                                     env.device) for _ in range(n_policies)]
     trainer = SelfPlayTrainer(env, policies, cfg.ppo, cfg.schedule, seed=cfg.seed, comm=comm)
     ckpt_dir = run_path / "checkpoints"
-    latest = ckpt_dir / ("latest.pt" if ctx.world_size == 1 else f"latest.rank{ctx.rank}.pt")
-    if resume:
-        if not latest.is_file():
-            raise WarpduelError(f"{latest}: no checkpoint to resume from")
-        trainer.load(latest)
-        if run is not None:
-            run.truncate_metrics(trainer.iteration)
-    elif run is not None:
-        run.write_config(cfg)
+    latest = latest_checkpoint(ckpt_dir, ctx.rank, ctx.world_size)
+    start_or_resume(trainer, run, latest, resume, cfg)
     samples_per_iter = trainer.steps * env.num_envs * 2 * ctx.world_size
 
     def save_players() -> None:

@@ -396,14 +396,11 @@ class CompetitionEnv:
         state = arrays_state(self, self._STATE)
         state["world"] = self.world.state_dict()
         if self.library is not None:
-            state["library_seed"] = int(self.library.seed)
-            state["library_counter"] = torch.from_numpy(self.library._counter.numpy().copy())
+            state.update(self.library.rng_state())
         return state
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         load_arrays(self, self._STATE, state, self.wp_device)
         self.world.load_state_dict(state["world"])
         if self.library is not None and "library_counter" in state:
-            self.library.seed = int(state["library_seed"])
-            self.library._counter.assign(wp.array(state["library_counter"].cpu().numpy(),
-                                                  dtype=self.library._counter.dtype, device=self.wp_device))
+            self.library.load_rng_state(state)

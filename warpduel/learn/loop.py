@@ -4,9 +4,29 @@ log, report progress, and keep a checkpoint when the user presses Ctrl-C."""
 from __future__ import annotations
 
 import time
+from pathlib import Path
 from typing import Callable
 
 import torch
+
+from warpduel.errors import WarpduelError
+
+
+def latest_checkpoint(ckpt_dir: Path, rank: int, world_size: int) -> Path:
+    """Each rank keeps its own latest state under DD-PPO (its worlds and exploration differ)."""
+    return ckpt_dir / ("latest.pt" if world_size == 1 else f"latest.rank{rank}.pt")
+
+
+def start_or_resume(trainer, run, latest: Path, resume: bool, cfg) -> None:
+    """Resume: load ``latest`` and drop metrics logged after it; fresh: write the config."""
+    if resume:
+        if not latest.is_file():
+            raise WarpduelError(f"{latest}: no checkpoint to resume from")
+        trainer.load(latest)
+        if run is not None:
+            run.truncate_metrics(trainer.iteration)
+    elif run is not None:
+        run.write_config(cfg)
 
 
 def run_iterations(trainer, *, total: int, samples_per_iter: int, checkpoint_every: int, device: torch.device,

@@ -161,6 +161,17 @@ class MotionLibrary:
         return q_out, qd_out
 
     # ------------------------------------------------------------------ random starts
+    def rng_state(self) -> dict:
+        """Seed and draw counter: enough to continue the draw sequence exactly (checkpoints)."""
+        import torch
+
+        return {"library_seed": int(self.seed), "library_counter": torch.from_numpy(self._counter.numpy().copy())}
+
+    def load_rng_state(self, state: dict) -> None:
+        self.seed = int(state["library_seed"])
+        self._counter.assign(wp.array(state["library_counter"].cpu().numpy(), dtype=self._counter.dtype,
+                                      device=self.device))
+
     def reset_rng(self, seed: int | None = None) -> None:
         """Restart the draw sequence (same seed -> same draws)."""
         if seed is not None:
