@@ -82,8 +82,9 @@ def _check_device(device: str) -> str:
 @app.command()
 def bench(
     sport: str = typer.Option("boxing", help="boxing or fencing."),
-    worlds: Optional[str] = typer.Option(None, help="Comma-separated world counts, two players each "
+    worlds: Optional[str] = typer.Option(None, help="Comma-separated world counts "
                                          "(default: 1024,4096,8192 on a GPU, 2,8 on the CPU)."),
+    players: int = typer.Option(2, help="Characters per world: 2 for bouts, 1 as in imitation pretraining."),
     device: Optional[str] = typer.Option(None, help="cpu or cuda:N (default: the GPU when present, else cpu)."),
     steps: int = typer.Option(0, help="Timed control steps per measurement (default: 200 on GPU, 5 on CPU)."),
     character: Optional[Path] = typer.Option(
@@ -117,15 +118,18 @@ def bench(
     steps = steps or (200 if device.startswith("cuda") else 5)
     if steps < 1:
         raise WarpduelError("--steps must be positive")
+    if players not in (1, 2):
+        raise WarpduelError(f"--players must be 1 or 2, got {players}")
     rows = []
     with console.status("benchmarking…", spinner="dots") if not as_json else _nullcontext():
         for n in counts:
-            row = bench_one(sport_cfg, n, device, steps, sim=cfg.sim)
+            row = bench_one(sport_cfg, n, device, steps, sim=cfg.sim, players=players)
             rows.append(row)
             if as_json:
                 print(json.dumps(row.as_dict()), flush=True)
     if not as_json:
-        table = Table(title=f"warpduel bench — {sport}, {device}, {steps} control steps (16 substeps each)")
+        table = Table(title=f"warpduel bench — {sport}, {players} player(s)/world, {device}, {steps} control steps "
+                              f"(16 substeps each)")
         for col in ("worlds", "raw steps/s", "env steps/s", "ratio", "build s"):
             table.add_column(col, justify="right")
         for r in rows:
@@ -158,6 +162,8 @@ def pretrain(
     resume: bool = typer.Option(False, help="Continue the run in --run-dir from its latest checkpoint."),
     seed: int = typer.Option(0, help="Seed for worlds, policy and PPO (ranks use seed + rank)."),
     config: Optional[Path] = typer.Option(None, help="TOML file with overrides ([sim], [ppo], [policy], [imitation])."),
+    time_limit: Optional[float] = typer.Option(None, "--time-limit", help="Stop after the iteration that ends past "
+                                               "this many minutes (checkpointed; continue with --resume)."),
     set_: list[str] = typer.Option([], "--set", help="Override one setting, e.g. --set ppo.lr=1e-4."),
 ) -> None:
     """Stage 1: learn one imitation policy that tracks the motion clips (PPO; DD-PPO under torchrun).
@@ -174,13 +180,15 @@ def pretrain(
     cfg = apply_overrides(cfg, parse_overrides(set_), "--set")
     if not resume:
         cfg.resolved()  # check values before any simulation starts
+    limit_s = _minutes(time_limit)
     device = _check_device(device or _default_device())
     _limit_cpu_threads(device)
     result = _train_with_progress(
         "pretrain", cfg.iterations, run_dir,
         lambda m: f"{m['samples_per_s']:,.0f} samples/s  reward {m['mean_reward']:.3f}  "
                   f"ep len {m.get('episode_length', float('nan')):.0f}",
-        lambda show: run_pretrain(cfg, run_dir, device=device, resume=resume, on_iteration=show))
+        lambda show: run_pretrain(cfg, run_dir, device=device, resume=resume, on_iteration=show,
+                                  time_limit_s=limit_s))
     console.print(f"done: {result.iterations} iterations in {result.run_dir} "
                   f"(decoder: {result.run_dir}/checkpoints/decoder.pt)")
 
@@ -200,6 +208,8 @@ def transfer(
     shared_policy: bool = typer.Option(False, help="One policy for both players instead of one each."),
     seed: int = typer.Option(0, help="Seed for worlds, policies and PPO."),
     config: Optional[Path] = typer.Option(None, help="TOML file with overrides ([sim], [ppo], [schedule])."),
+    time_limit: Optional[float] = typer.Option(None, "--time-limit", help="Stop after the iteration that ends past "
+                                               "this many minutes (checkpointed; continue with --resume)."),
     set_: list[str] = typer.Option([], "--set", help="Override one setting, e.g. --set ppo.lr=1e-4."),
 ) -> None:
     """Stage 2: reuse the imitation motor decoder; train a task encoder per player by self-play."""
@@ -215,14 +225,24 @@ def transfer(
     cfg = replace_from_mapping(cfg, parse_overrides(set_), "--set")
     if not resume:
         cfg.validate()
+    limit_s = _minutes(time_limit)
     device = _check_device(device or _default_device())
     _limit_cpu_threads(device)
     first = "shared" if cfg.shared_policy else "red"
     result = _train_with_progress(
         "transfer", cfg.iterations, run_dir,
         lambda m: f"{m['samples_per_s']:,.0f} samples/s  {first} reward {m.get(first + '/reward_mean', float('nan')):.3f}",
-        lambda show: run_transfer(cfg, run_dir, device=device, resume=resume, on_iteration=show))
+        lambda show: run_transfer(cfg, run_dir, device=device, resume=resume, on_iteration=show,
+                                  time_limit_s=limit_s))
     console.print(f"done: {result.iterations} iterations in {result.run_dir}")
+
+
+def _minutes(value: float | None) -> float | None:
+    if value is None:
+        return None
+    if value <= 0:
+        raise WarpduelError(f"--time-limit must be positive (got {value})", hint="minutes, e.g. --time-limit 30")
+    return 60.0 * value
 
 
 def _train_with_progress(label: str, total: int, run_dir: Path, describe, train):

@@ -2,9 +2,11 @@
 
 Terms (weighted means over the 3-DoF joints, end effectors in the facing frame):
     e_pose = Σ_j w_j θ_j² / Σ_j w_j   θ_j = angle of q_sim,j⁻¹ q_ref,j, q = Rx·Ry·Rz of the joint angles
-    e_vel  = Σ_j w_j |ω_sim,j − ω_ref,j|² / Σ_j w_j   ω_j = angular velocity of joint j's child link
-             (facing frame). Not joint-angle rates: those blow up near the XYZ gimbal (a jab's
-             shoulder at −90° about Y), where link angular velocities stay well defined.
+    e_vel  = Σ_j w_j |ω_sim,j − ω_ref,j|² / Σ_j w_j   ω_j = joint j's angular velocity, its child
+             link's minus its parent link's (facing frame). Not joint-angle rates: those blow up
+             near the XYZ gimbal (a jab's shoulder at −90° about Y), where link angular
+             velocities stay well defined. Relative, so one whole-body spin counts once (e_root),
+             not once per joint.
     e_ee   = mean_e |p_sim,e − p_ref,e|²
     e_root = w_p Δp² + w_θ Δθ² + w_v Δv² + w_ω Δω²   (root joint coordinates and velocities)
     e_com  = w_p Δp² + w_v Δv²                         (centre of mass, facing frame)
@@ -48,6 +50,7 @@ def imitation_reward(
     ref_bs: wp.array2d[wp.float32],
     joint_weight: wp.array[wp.float32],  # (joints,)
     joint_child: wp.array[wp.int32],  # (joints,) link index of each joint's child
+    joint_parent: wp.array[wp.int32],  # (joints,) link index of each joint's parent
     ee_links: wp.array[wp.int32],
     links: int,
     k: wp.array[wp.float32],  # k_pose, k_vel, k_ee, k_root, k_com
@@ -67,8 +70,9 @@ def imitation_reward(
         qr = joint_quat(ref_q[w, o], ref_q[w, o + 1], ref_q[w, o + 2])
         wj = joint_weight[j]
         e_pose += wj * quat_angle_sq(qs, qr)
-        ow = joint_child[j] * PER_LINK + 10
-        dv = vec_at(sim_bs, w, ow) - vec_at(ref_bs, w, ow)
+        oc = joint_child[j] * PER_LINK + 10
+        op = joint_parent[j] * PER_LINK + 10
+        dv = (vec_at(sim_bs, w, oc) - vec_at(sim_bs, w, op)) - (vec_at(ref_bs, w, oc) - vec_at(ref_bs, w, op))
         e_vel += wj * wp.dot(dv, dv)
         w_sum += wj
     e_pose = e_pose / w_sum

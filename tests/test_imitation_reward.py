@@ -9,12 +9,15 @@ import warp as wp
 from warpduel.envs.imitation_config import ImitationRewardConfig
 from warpduel.envs.imitation_reward import ImitationReward, reference_numpy
 from warpduel.kernels.body_state import body_state_dim
+from warpduel.skeleton import boxer
 
 JOINTS = ("lhip", "lknee", "lankle", "lowerback", "upperback", "chest", "lclavicle", "lshoulder", "lelbow",
           "lowerneck", "upperneck", "rclavicle", "rshoulder", "relbow", "rhip", "rknee", "rankle")
 LINKS = ("root", "lhip", "lknee", "lankle", "lowerback", "upperback", "chest", "lclavicle", "lshoulder",
          "lelbow", "lwrist", "lowerneck", "upperneck", "rclavicle", "rshoulder", "relbow", "rwrist", "rhip",
          "rknee", "rankle")
+_PARENT_NAME = {link.name: link.parent for link in boxer().links}
+PARENTS = tuple(-1 if _PARENT_NAME[n] is None else LINKS.index(_PARENT_NAME[n]) for n in LINKS)
 
 
 def _states(rng, n, scale):
@@ -38,10 +41,10 @@ def test_kernel_matches_numpy(weights):
     ref[0][:, :3] += rng.normal(0, 0.05, (n, 3)).astype(np.float32)
     ref[1] += rng.normal(0, 0.3, ref[1].shape).astype(np.float32)
     ref[2] += rng.normal(0, 0.05, ref[2].shape).astype(np.float32)
-    rew = ImitationReward(cfg, JOINTS, LINKS, n, "cpu")
+    rew = ImitationReward(cfg, JOINTS, LINKS, PARENTS, n, "cpu")
     arrays = [wp.array(a, dtype=wp.float32, device="cpu") for a in (sim[0], sim[1], ref[0], ref[1], sim[2], ref[2])]
     out = rew.compute(*arrays).numpy()
-    expect, terms = reference_numpy(cfg, JOINTS, LINKS, sim[0], sim[1], ref[0], ref[1], sim[2], ref[2])
+    expect, terms = reference_numpy(cfg, JOINTS, LINKS, PARENTS, sim[0], sim[1], ref[0], ref[1], sim[2], ref[2])
     np.testing.assert_allclose(rew.terms.numpy(), terms, rtol=2e-3, atol=1e-5)
     np.testing.assert_allclose(out, expect, rtol=2e-3, atol=1e-6)
     assert 0.0 < out.min() < out.max() < 1.0
@@ -50,7 +53,7 @@ def test_kernel_matches_numpy(weights):
 def test_on_reference_reward_is_one():
     rng = np.random.default_rng(1)
     q, qd, bs = _states(rng, 4, 0.5)
-    rew = ImitationReward(ImitationRewardConfig(), JOINTS, LINKS, 4, "cpu")
+    rew = ImitationReward(ImitationRewardConfig(), JOINTS, LINKS, PARENTS, 4, "cpu")
     arrays = [wp.array(a, dtype=wp.float32, device="cpu") for a in (q, qd, q, qd, bs, bs)]
     np.testing.assert_allclose(rew.compute(*arrays).numpy(), 1.0, atol=1e-6)
 
@@ -61,6 +64,23 @@ def test_each_term_scale():
     q, qd, bs = _states(rng, 1, 0.2)
     ref_q = q.copy()
     ref_q[:, 0] += 0.1
-    rew = ImitationReward(ImitationRewardConfig(), JOINTS, LINKS, 1, "cpu")
+    rew = ImitationReward(ImitationRewardConfig(), JOINTS, LINKS, PARENTS, 1, "cpu")
     arrays = [wp.array(a, dtype=wp.float32, device="cpu") for a in (q, qd, ref_q, qd, bs, bs)]
     assert rew.compute(*arrays).numpy()[0] == pytest.approx(np.exp(-2.5 * 0.01), rel=1e-4)
+
+
+def test_velocity_term_is_joint_relative():
+    """One angular velocity added to every link (a whole-body spin) is no joint velocity error;
+    spinning one forearm against its upper arm is."""
+    rng = np.random.default_rng(3)
+    q, qd, bs = _states(rng, 2, 0.2)
+    sim_bs = bs.copy()
+    for link in range(len(LINKS)):
+        sim_bs[0, 13 * link + 10:13 * link + 13] += (0.7, -0.4, 1.1)
+    sim_bs[1, 13 * LINKS.index("lelbow") + 10] += 2.0  # the lelbow joint; no 3-DoF joint has lelbow as parent
+    rew = ImitationReward(ImitationRewardConfig(), JOINTS, LINKS, PARENTS, 2, "cpu")
+    arrays = [wp.array(a, dtype=wp.float32, device="cpu") for a in (q, qd, q, qd, sim_bs, bs)]
+    rew.compute(*arrays)
+    e_vel = rew.terms.numpy()[:, 1]
+    assert e_vel[0] == pytest.approx(0.0, abs=1e-5)
+    assert e_vel[1] == pytest.approx(4.0 / len(JOINTS), rel=1e-4)  # only the lelbow joint sees it

@@ -113,3 +113,21 @@ def test_ctrl_c_saves_a_checkpoint(clip_file, tmp_path):
         pretrain(cfg, tmp_path / "run", on_iteration=interrupt)
     saved = torch.load(tmp_path / "run" / "checkpoints" / "latest.pt", weights_only=True)
     assert saved["iteration"] == 1
+
+
+def test_time_limit_stops_with_a_checkpoint_and_resume_goes_on(clip_file, tmp_path):
+    run = tmp_path / "slot"
+    result = pretrain(_cfg(clip_file, 50), run, time_limit_s=1e-3)
+    assert result.iterations == 1  # the first iteration already ends past the limit
+    assert torch.load(run / "checkpoints" / "latest.pt", weights_only=True)["iteration"] == 1
+    assert (run / "checkpoints" / "decoder.pt").is_file()
+    assert pretrain(_cfg(clip_file, 3), run, resume=True).iterations == 3
+    times = [json.loads(x)["train_time_s"] for x in (run / "metrics.jsonl").read_text().splitlines()]
+    assert len(times) == 3 and times == sorted(times) and times[0] > 0  # keeps counting across the resume
+
+
+def test_cli_rejects_a_non_positive_time_limit(tmp_path):
+    out = subprocess.run([sys.executable, "-m", "warpduel.cli", "pretrain", "--time-limit", "0", "--device", "cpu",
+                          "--run-dir", str(tmp_path / "r")], capture_output=True, text=True)
+    assert out.returncode == 2 and "--time-limit" in out.stderr + out.stdout and "Traceback" not in out.stderr
+    assert not (tmp_path / "r").exists()

@@ -21,6 +21,7 @@ from warpduel.world import DuelWorld
 class BenchRow:
     sport: str
     worlds: int
+    players: int
     device: str
     steps: int
     raw_steps_per_s: float  # control steps per second summed over worlds
@@ -42,9 +43,9 @@ def _timed(fn, steps: int, device) -> float:
 
 
 def bench_one(sport: SportConfig, worlds: int, device: str, steps: int, warmup: int = 3,
-              sim: SimConfig | None = None, repeats: int = 3) -> BenchRow:
+              sim: SimConfig | None = None, repeats: int = 3, players: int = 2) -> BenchRow:
     t0 = time.perf_counter()
-    world = DuelWorld(WorldConfig(sport=sport, sim=sim or SimConfig(), worlds=worlds, players=2),
+    world = DuelWorld(WorldConfig(sport=sport, sim=sim or SimConfig(), worlds=worlds, players=players),
                       device=device)
     build_s = time.perf_counter() - t0
     rng = np.random.default_rng(0)
@@ -60,4 +61,4 @@ def bench_one(sport: SportConfig, worlds: int, device: str, steps: int, warmup: 
         env_t.append(_timed(world.step, steps, world.device))
     raw = worlds * steps / min(raw_t)
     env = worlds * steps / min(env_t)
-    return BenchRow(sport.name, worlds, str(world.device), steps, raw, env, env / raw, build_s)
+    return BenchRow(sport.name, worlds, players, str(world.device), steps, raw, env, env / raw, build_s)

@@ -140,7 +140,7 @@ class BoutResult:
     @property
     def summary(self) -> str:
         why = ", ".join(self.reasons) or "unfinished"
-        return f"{self.winner} ({why})" if self.winner in SIDES else f"{self.winner} ({why})"
+        return f"{self.winner} ({why})"
 
 
 @dataclass

@@ -93,7 +93,8 @@ class PretrainResult:
 
 
 def pretrain(cfg: PretrainConfig, run_dir: str | Path, *, device: str = "cpu", resume: bool = False,
-             on_iteration: Callable[[int, dict], None] | None = None) -> PretrainResult:
+             on_iteration: Callable[[int, dict], None] | None = None,
+             time_limit_s: float | None = None) -> PretrainResult:
     from warpduel.learn.distributed import Communicator, init_distributed, rank_seed, seed_everything
     from warpduel.learn.ppo import Trainer
 
@@ -120,7 +121,7 @@ def pretrain(cfg: PretrainConfig, run_dir: str | Path, *, device: str = "cpu", r
     trainer = Trainer(env, policy, cfg.ppo, seed=cfg.seed, comm=comm)
     ckpt_dir = run_path / "checkpoints"
     latest = latest_checkpoint(ckpt_dir, ctx.rank, ctx.world_size)
-    start_or_resume(trainer, run, latest, resume, cfg)
+    time_offset_s = start_or_resume(trainer, run, latest, resume, cfg)
     samples_per_iter = trainer.buffer.steps * env.num_envs * ctx.world_size
 
     def add_metrics(metrics: dict) -> None:
@@ -140,7 +141,8 @@ def pretrain(cfg: PretrainConfig, run_dir: str | Path, *, device: str = "cpu", r
             trainer, total=cfg.iterations, samples_per_iter=samples_per_iter, checkpoint_every=cfg.checkpoint_every,
             device=env.device, save_latest=lambda: trainer.save(latest, config=config_to_dict(cfg)),
             save_extra=save_extra, extra_metrics=add_metrics, log=run.log if run is not None else None,
-            on_iteration=on_iteration if ctx.rank == 0 else None)
+            on_iteration=on_iteration if ctx.rank == 0 else None, time_limit_s=time_limit_s,
+            time_offset_s=time_offset_s)
     finally:
         if run is not None:
             run.close()

@@ -110,7 +110,8 @@ class TransferResult:
 
 
 def transfer(cfg: TransferConfig, run_dir: str | Path, *, device: str = "cpu", resume: bool = False,
-             on_iteration: Callable[[int, dict], None] | None = None) -> TransferResult:
+             on_iteration: Callable[[int, dict], None] | None = None,
+             time_limit_s: float | None = None) -> TransferResult:
     from warpduel.envs.factory import make_competition_env
     from warpduel.learn.distributed import Communicator, init_distributed, rank_seed, seed_everything
     from warpduel.learn.selfplay import SelfPlayTrainer
@@ -139,7 +140,7 @@ def transfer(cfg: TransferConfig, run_dir: str | Path, *, device: str = "cpu", r
     trainer = SelfPlayTrainer(env, policies, cfg.ppo, cfg.schedule, seed=cfg.seed, comm=comm)
     ckpt_dir = run_path / "checkpoints"
     latest = latest_checkpoint(ckpt_dir, ctx.rank, ctx.world_size)
-    start_or_resume(trainer, run, latest, resume, cfg)
+    time_offset_s = start_or_resume(trainer, run, latest, resume, cfg)
     samples_per_iter = trainer.steps * env.num_envs * 2 * ctx.world_size
 
     def save_players() -> None:
@@ -154,7 +155,8 @@ def transfer(cfg: TransferConfig, run_dir: str | Path, *, device: str = "cpu", r
             trainer, total=cfg.iterations, samples_per_iter=samples_per_iter, checkpoint_every=cfg.checkpoint_every,
             device=env.device, save_latest=lambda: trainer.save(latest, config=config_to_dict(cfg)),
             save_extra=save_players, extra_metrics=lambda m: m.update(env.consume_stats()),
-            log=run.log if run is not None else None, on_iteration=on_iteration if ctx.rank == 0 else None)
+            log=run.log if run is not None else None, on_iteration=on_iteration if ctx.rank == 0 else None, time_limit_s=time_limit_s,
+            time_offset_s=time_offset_s)
     finally:
         if run is not None:
             run.close()

@@ -60,7 +60,10 @@ class ImitationEnv:
         self.obs_dim = self.body_dim * (1 + self.future)
         self.action_dim = lay.action_dim
         self.window = max(1, int(round(config.early_termination_window_s * w.sim.control_hz)))
-        self.reward_fn = ImitationReward(config.reward, lay.joint_names, lay.link_names, num_envs, w.device)
+        if tuple(self.rig.link_names) != tuple(lay.link_names):
+            raise AssertionError("rig and world disagree on the link order")
+        self.reward_fn = ImitationReward(config.reward, lay.joint_names, lay.link_names, self.rig.parents, num_envs,
+                                         w.device)
         E, d = num_envs, w.device
         with wp.ScopedDevice(d):
             self._clip = wp.zeros(E, dtype=wp.int32)

@@ -10,7 +10,7 @@ from warpduel.kernels.imitation import TERMS, imitation_reward
 
 
 class ImitationReward:
-    def __init__(self, cfg: ImitationRewardConfig, joint_names, link_names, worlds: int, device):
+    def __init__(self, cfg: ImitationRewardConfig, joint_names, link_names, link_parents, worlds: int, device):
         self.cfg = cfg
         weights = dict(cfg.joint_weights)
         unknown = set(weights) - set(joint_names)
@@ -22,7 +22,9 @@ class ImitationReward:
         with wp.ScopedDevice(device):
             self.joint_weight = wp.array([weights.get(j, 1.0) for j in joint_names], dtype=wp.float32)
             # a 3-DoF joint is named after its child link (see warpduel.world.Layout.joint_names)
-            self.joint_child = wp.array([list(link_names).index(j) for j in joint_names], dtype=wp.int32)
+            child = [list(link_names).index(j) for j in joint_names]
+            self.joint_child = wp.array(child, dtype=wp.int32)
+            self.joint_parent = wp.array([int(link_parents[c]) for c in child], dtype=wp.int32)
             self.ee_links = wp.array([list(link_names).index(n) for n in cfg.end_effectors], dtype=wp.int32)
             self.k = wp.array([cfg.k_pose, cfg.k_vel, cfg.k_ee, cfg.k_root, cfg.k_com], dtype=wp.float32)
             self.reward = wp.zeros(worlds, dtype=wp.float32)
@@ -32,13 +34,14 @@ class ImitationReward:
 
     def compute(self, sim_q, sim_qd, ref_q, ref_qd, sim_bs, ref_bs) -> wp.array:
         wp.launch(imitation_reward, dim=self.reward.shape[0],
-                  inputs=[sim_q, sim_qd, ref_q, ref_qd, sim_bs, ref_bs, self.joint_weight, self.joint_child, self.ee_links,
+                  inputs=[sim_q, sim_qd, ref_q, ref_qd, sim_bs, ref_bs, self.joint_weight, self.joint_child,
+                          self.joint_parent, self.ee_links,
                           self.links, self.k, self.root_w, self.com_w],
                   outputs=[self.reward, self.terms])
         return self.reward
 
 
-def reference_numpy(cfg: ImitationRewardConfig, joint_names, link_names, sim_q, sim_qd, ref_q, ref_qd,
+def reference_numpy(cfg: ImitationRewardConfig, joint_names, link_names, link_parents, sim_q, sim_qd, ref_q, ref_qd,
                     sim_bs, ref_bs) -> tuple[np.ndarray, np.ndarray]:
     """Float64 numpy version of the kernel, for tests."""
     from warpduel.motion.quat import quat_from_euler, quat_mul, quat_conj
@@ -55,7 +58,11 @@ def reference_numpy(cfg: ImitationRewardConfig, joint_names, link_names, sim_q, 
     qs, qr = quat_from_euler(ang_s, "XYZ"), quat_from_euler(ang_r, "XYZ")
     e_pose = (angle_sq(qs, qr) * wj).sum(1) / wj.sum()
     child = [list(link_names).index(j) for j in joint_names]
-    dv = np.stack([sim_bs[:, 13 * c + 10:13 * c + 13] - ref_bs[:, 13 * c + 10:13 * c + 13] for c in child], 1)
+    def omega(bs, link):
+        return bs[:, 13 * link + 10:13 * link + 13].astype(np.float64)
+
+    dv = np.stack([(omega(sim_bs, c) - omega(sim_bs, link_parents[c])) - (omega(ref_bs, c) - omega(ref_bs, link_parents[c]))
+                   for c in child], 1)
     e_vel = ((dv ** 2).sum(-1) * wj).sum(1) / wj.sum()
     ee = [list(link_names).index(n) for n in cfg.end_effectors]
     pe = np.stack([sim_bs[:, 13 * i:13 * i + 3] - ref_bs[:, 13 * i:13 * i + 3] for i in ee], 1)

@@ -17,27 +17,34 @@ def latest_checkpoint(ckpt_dir: Path, rank: int, world_size: int) -> Path:
     return ckpt_dir / ("latest.pt" if world_size == 1 else f"latest.rank{rank}.pt")
 
 
-def start_or_resume(trainer, run, latest: Path, resume: bool, cfg) -> None:
-    """Resume: load ``latest`` and drop metrics logged after it; fresh: write the config."""
+def start_or_resume(trainer, run, latest: Path, resume: bool, cfg) -> float:
+    """Resume: load ``latest`` and drop metrics logged after it; fresh: write the config.
+    Returns the training time already spent (seconds, from the log), so ``train_time_s`` keeps
+    counting across resumed runs."""
     if resume:
         if not latest.is_file():
             raise WarpduelError(f"{latest}: no checkpoint to resume from")
         trainer.load(latest)
         if run is not None:
-            run.truncate_metrics(trainer.iteration)
+            return float(run.truncate_metrics(trainer.iteration).get("train_time_s", 0.0))
     elif run is not None:
         run.write_config(cfg)
+    return 0.0
 
 
 def run_iterations(trainer, *, total: int, samples_per_iter: int, checkpoint_every: int, device: torch.device,
                    save_latest: Callable[[], None], save_extra: Callable[[], None],
                    extra_metrics: Callable[[dict], None], log: Callable[[int, dict], None] | None,
-                   on_iteration: Callable[[int, dict], None] | None) -> dict:
-    """Train until ``trainer.iteration == total``; returns the last iteration's metrics.
+                   on_iteration: Callable[[int, dict], None] | None, time_limit_s: float | None = None,
+                   time_offset_s: float = 0.0) -> dict:
+    """Train until ``trainer.iteration == total`` or, with ``time_limit_s``, until the first
+    iteration that ends past that many seconds (then checkpoint, so ``--resume`` chains runs that
+    each fit a fixed time slot); returns the last iteration's metrics.
 
     ``save_latest`` runs on every rank (each keeps its own exploration state); ``save_extra``,
     ``log`` and ``on_iteration`` are given only on rank 0 (pass no-ops / None elsewhere)."""
     metrics: dict = {}
+    start = time.perf_counter()
     try:
         while trainer.iteration < total:
             t0 = time.perf_counter()
@@ -46,16 +53,29 @@ def run_iterations(trainer, *, total: int, samples_per_iter: int, checkpoint_eve
                 torch.cuda.synchronize(device)  # honest samples/s: wait for the queued GPU work
             metrics["samples"] = float(trainer.iteration * samples_per_iter)
             metrics["samples_per_s"] = samples_per_iter / (time.perf_counter() - t0)
+            # wall clock of training (not world building / compiling), summed over resumed runs
+            metrics["train_time_s"] = time_offset_s + time.perf_counter() - start
             extra_metrics(metrics)
-            if trainer.iteration % checkpoint_every == 0 or trainer.iteration == total:
+            out_of_time = time_limit_s is not None and _ranks_agree_out_of_time(
+                trainer.comm, time.perf_counter() - start > time_limit_s, device)
+            if trainer.iteration % checkpoint_every == 0 or trainer.iteration == total or out_of_time:
                 save_latest()
                 save_extra()
             if log is not None:
                 log(trainer.iteration, metrics)
             if on_iteration is not None:
                 on_iteration(trainer.iteration, metrics)
+            if out_of_time:
+                break
     except KeyboardInterrupt:
         # Ctrl-C: keep what was learnt. The iteration in progress is dropped; --resume redoes it.
         save_latest()
         raise
     return metrics
+
+
+def _ranks_agree_out_of_time(comm, mine: bool, device: torch.device) -> bool:
+    """Under DD-PPO clocks differ slightly; every rank stops once any rank is out of time."""
+    flag = torch.tensor([float(mine)], device=device)
+    comm.all_reduce_sum_(flag)
+    return bool(flag.item() > 0)

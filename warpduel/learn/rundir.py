@@ -77,14 +77,16 @@ class RunDir:
                     self._writer.add_scalar(k, v, iteration)
             self._writer.flush()
 
-    def truncate_metrics(self, last_iteration: int) -> None:
-        """On resume, drop rows written after the checkpoint so the log has no duplicates."""
+    def truncate_metrics(self, last_iteration: int) -> dict:
+        """On resume, drop rows written after the checkpoint so the log has no duplicates; returns
+        the last row kept ({} if none)."""
         path = self.path / "metrics.jsonl"
         if not path.exists():
-            return
+            return {}
         rows = [line for line in path.read_text().splitlines()
                 if line.strip() and json.loads(line)["iteration"] <= last_iteration]
         path.write_text("".join(r + "\n" for r in rows))
+        return json.loads(rows[-1]) if rows else {}
 
     def close(self) -> None:
         if self._writer is not None:

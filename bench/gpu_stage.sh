@@ -1,0 +1,52 @@
+#!/usr/bin/env bash
+# Chained GPU training for the shipped policies; each stage fits one 10-minute device call and
+# resumes what the previous stage left in /tmp/runs (kept while the machine stays warm).
+#   bash bench/gpu_stage.sh first|second|third      results → $OUT
+# Minutes per training step come from PRE_MIN / TR_MIN (defaults below).
+set -uo pipefail
+OUT=${OUT:-/tmp/out}; R=${RUNS:-/tmp/runs}; mkdir -p "$OUT" "$R"
+W="python3 -m warpduel.cli"; DEV=${DEV:-cuda}  # DEV=cpu EXTRA="--worlds 4 ..." tries a stage on the CPU
+PRE=assets/configs/pretrain-short.toml; TR=assets/configs/transfer-short.toml
+
+bring_back() {  # run dir → $OUT/NAME: config, metrics, summary, checkpoints split to ≤ 15 MiB parts
+  local src=$1 name=$2; mkdir -p "$OUT/$name"
+  cp "$src"/config.toml "$src"/metrics.jsonl "$OUT/$name/" 2>/dev/null
+  for f in "$src"/checkpoints/{decoder,player_red,player_blue,player_shared,latest}.pt; do
+    [ -f "$f" ] && split -b 15M -d "$f" "$OUT/$name/$(basename "$f").part"
+  done
+  python3 bench/run_summary.py "$src" --every ${EVERY:-10} "--keys=${KEYS:-}" 2>&1 | tee "$OUT/$name/summary.jsonl" | tail -4
+}
+
+train() {  # KIND SPORT NAME MINUTES ARGS... : start or resume
+  local kind=$1 sport=$2 name=$3 minutes=$4; shift 4
+  local more=(); [ -f "$R/$name/config.toml" ] && more=(--resume)
+  timeout $(( ${minutes%.*} * 60 + 150 )) $W "$kind" --sport "$sport" --device "$DEV" --run-dir "$R/$name" \
+    --iterations 100000 --time-limit "$minutes" "${more[@]}" "$@" ${EXTRA:-} > "$OUT/$name.log" 2>&1
+  echo "$name rc $?"; tail -c 600 "$OUT/$name.log"; echo
+  bring_back "$R/$name" "$name"
+}
+
+bouts() {  # SPORT RED BLUE N NAME
+  timeout 240 $W fight --sport "$1" --red "$2" --blue "$3" --bouts "$4" --device "$DEV" --json ${FIGHT_EXTRA:-} > "$OUT/$5.jsonl" 2>"$OUT/$5.err"
+  echo "$5 rc $?"; tail -c 300 "$OUT/$5.err"; python3 bench/bout_stats.py < "$OUT/$5.jsonl" | tee "$OUT/$5.stats.json"
+}
+
+case ${1:-} in
+  first)
+    timeout 180 python3 bench/gpu_imitation_smoke.py 4096 60 2>&1 | tail -3 | tee "$OUT/smoke.txt"
+    timeout 150 $W bench --sport boxing --worlds 4096 --players 1 --json 2>&1 | tail -1 | tee "$OUT/bench_p1.jsonl"
+    train pretrain boxing pre_boxing "${PRE_MIN:-5}" --motion .data/boxing_cmu.npz --config $PRE
+    timeout 150 $W transfer --sport boxing --from "$R/pre_boxing" --worlds 1024 --iterations 1 --device cuda \
+      --run-dir "$R/tr_smoke" --config $TR --set ppo.samples_per_iter=16384 > "$OUT/tr_smoke.log" 2>&1
+    echo "tr_smoke rc $?"; tail -c 1500 "$OUT/tr_smoke.log" ;;
+  second)
+    train pretrain fencing pre_fencing "${PRE_MIN:-4}" --config $PRE
+    KEYS=red/reward_mean,blue/reward_mean train transfer boxing tr_boxing "${TR_MIN:-3}" --from "$R/pre_boxing" --config $TR ;;
+  third)
+    KEYS=red/reward_mean,blue/reward_mean train transfer fencing tr_fencing "${TR_MIN:-3}" --from "$R/pre_fencing" --config $TR
+    for s in boxing fencing; do
+      bouts $s "$R/tr_$s/checkpoints/player_red.pt" "$R/tr_$s/checkpoints/player_blue.pt" 100 bouts_$s
+      bouts $s random random 100 bouts_${s}_random
+    done ;;
+  *) echo "usage: $0 first|second|third"; exit 2 ;;
+esac
