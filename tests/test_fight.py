@@ -85,6 +85,8 @@ def test_boxing_bout_usd_and_determinism(tmp_path, ckpts, capsys):
     assert len(run.bouts) == 2 and all(b.winner in ("red", "blue", "draw", "none") for b in run.bouts)
     lib = write_bout_usd(bout_recording(run), tmp_path / "lib.usda")
     _check_stage(lib, run.recording.body_q)
+    # the start plus one frame per step, the finishing step included
+    assert run.recording.body_q.shape[0] == run.bouts[0].steps + 1
 
     # the CLI, same seed: byte-identical; another seed: a different bout
     a, b = tmp_path / "a.usda", tmp_path / "b.usda"
@@ -190,3 +192,16 @@ def test_bad_input_subprocess(tmp_path):
     lines = [line for line in r.stderr.splitlines() if line.strip() and "CUDA" not in line]
     assert r.returncode == 2 and len(lines) == 1 and "duration" in lines[0]
     assert "Traceback" not in r.stderr and not out.exists()
+
+
+def test_recording_keeps_the_last_state_of_a_finished_bout():
+    """The env restarts finished worlds inside step() during training; a bout's recording must
+    still end on the state the bout ended in (a knock-down), not on a fresh start."""
+    from warpduel.bout import competition_config
+    from warpduel.envs.factory import make_competition_env
+
+    env = make_competition_env("boxing", 1, device="cpu", seed=3, config=competition_config("boxing", 0.2))
+    run = run_bouts("boxing", [load_player("random", "boxing")] * 2, [(0, 1)], duration=0.2, seed=3, record=True,
+                    env=env)
+    np.testing.assert_array_equal(run.recording.body_q[-1], env.world.link_poses()[0])
+    assert env.auto_reset  # handed back as training expects it

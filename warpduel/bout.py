@@ -193,7 +193,6 @@ def run_bouts(sport: str, players: list[Player], pairs: list[tuple[int, int]], *
     if env is None:
         env = make_competition_env(sport, E, device=device, seed=seed, config=competition_config(sport, duration))
     dev = torch.device(device)
-    world = env.world
     max_steps = env.steps_of(duration) + 2  # the env truncates at duration; a margin for safety
     gen = torch.Generator(device=dev)
     gen.manual_seed(int(seed) * 7919 + 17)
@@ -208,6 +207,16 @@ def run_bouts(sport: str, players: list[Player], pairs: list[tuple[int, int]], *
                 state = pl_policy.initial_state(len(idx), dev) if pl_policy is not None else None
                 groups.append([pl_policy, side, idx, state])
 
+    env.auto_reset = False  # keep each finished bout's last state (see the frame recording below)
+    try:
+        return _play(env, sport, players, pairs, groups, duration, seed, record, dev, gen, max_steps)
+    finally:
+        env.auto_reset = True
+
+
+def _play(env, sport, players, pairs, groups, duration, seed, record, dev, gen, max_steps) -> RunResult:
+    E = len(pairs)
+    world = env.world
     obs = env.reset()
     done = np.zeros(E, bool)
     winner = np.full(E, -1, np.int64)
@@ -234,8 +243,6 @@ def run_bouts(sport: str, players: list[Player], pairs: list[tuple[int, int]], *
                 out = policy.act(o, state, deterministic=True)
                 a, g[3] = out.actions, out.omega_hat
             actions[idx, side] = a
-        # force of this step, read after the step but before the auto-reset would zero it: the
-        # env restarts inside step(), so keep the judge's damage as the fallback for finished worlds
         obs, _, term, trunc, info = env.step(actions)
         touch = info["touch"].cpu().numpy().astype(bool)
         dmg = info["damage"].cpu().numpy().astype(np.float64)
@@ -259,7 +266,7 @@ def run_bouts(sport: str, players: list[Player], pairs: list[tuple[int, int]], *
                 winner[e], reason[e], end_step[e] = int(win[e]), int(rea[e]), t
                 if int(rea[e]) & _FALL:
                     fell[e] = pen[e] != 0 if np.any(pen[e] != 0) else [True, True]
-        if record and live[0] and not done[0]:
+        if record and live[0]:  # the finishing step too: no auto-reset has moved world 0 away
             frames.append(world.link_poses()[0].copy())
             forces.append(force[0].astype(np.float32))
         # ω̂ back to uniform where an episode ended (later episodes are ignored, but keep it sane)

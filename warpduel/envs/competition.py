@@ -106,6 +106,9 @@ class CompetitionEnv:
         self.num_envs = num_envs
         self.players = 2
         self.seed = int(seed)
+        # False: a finished world is not restarted inside step(), so a bout recorder still sees
+        # its last state (the knock-down); its later steps mean nothing and must be ignored.
+        self.auto_reset = True
         self.world = DuelWorld(WorldConfig(sport=sport, sim=sim or SimConfig(), worlds=num_envs, players=2,
                                            seed=seed), device=device)
         w = self.world
@@ -301,8 +304,9 @@ class CompetitionEnv:
             self._finish()
             self._observe()
             wp.copy(self._final_obs, self._obs)
-            self._restart(self._done)
-            self._observe()
+            if self.auto_reset:
+                self._restart(self._done)
+                self._observe()
             wp.copy(self._prev_qd, self.world.state_0.joint_qd)
         return self.obs_t, self.reward_t, self.terminated_t, self.truncated_t, self._info
 
