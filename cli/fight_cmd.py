@@ -41,6 +41,8 @@ def fight_command(
                                       "(default: the shipped policy)."),
     blue: Optional[str] = typer.Option(None, help="Blue player, as --red."),
     export: Optional[Path] = typer.Option(None, help="Write the first bout as USD (.usd, .usda, .usdc)."),
+    skeleton: bool = typer.Option(False, "--skeleton", help="Export players as UsdSkel characters (skeleton, "
+                                  "animation, rigidly skinned meshes) instead of one animated Xform per link."),
     preview: Optional[Path] = typer.Option(None, help="Write a preview of the first bout (.png filmstrip, .gif, .mp4)."),
     duration: Optional[float] = typer.Option(None, help="Bout length in seconds (default: the sport's official one)."),
     bouts: int = typer.Option(1, help="Bouts, simulated in parallel worlds."),
@@ -60,6 +62,8 @@ def fight_command(
         raise WarpduelError(f"--bouts must be at least 1, got {bouts}")
     if export is not None:
         check_export_path(export)
+    elif skeleton:
+        raise WarpduelError("--skeleton changes the USD export; it needs --export FILE.usd")
     if preview is not None:
         check_preview_path(preview)
     players = [_resolve_player(red, sport, "red"), _resolve_player(blue, sport, "blue")]
@@ -77,7 +81,7 @@ def fight_command(
     if export is not None:
         from warpduel.export.usd_bout import write_bout_usd
 
-        write_bout_usd(bout_recording(result), export)
+        write_bout_usd(bout_recording(result), export, skeleton=skeleton)
     if preview is not None:
         from warpduel.export.preview import write_preview
 

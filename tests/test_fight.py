@@ -157,6 +157,7 @@ def _bad_cases(tmp_path, ckpts):
         "eval other sport": ["eval", "--sport", "fencing", ckpts["boxing"][0], "-o", str(tmp_path / "t.png")],
         "eval bad plot dir": ["eval", "--sport", "boxing", ckpts["boxing"][0], "-o", str(tmp_path / "no" / "t.png")],
         "zero bouts": base + ["--bouts", "0"],
+        "skeleton without export": base + ["--skeleton"],
     }
     if os.geteuid() == 0:  # root writes into read-only directories: nothing to refuse
         del cases["read-only dir"]
@@ -205,3 +206,42 @@ def test_recording_keeps_the_last_state_of_a_finished_bout():
                     env=env)
     np.testing.assert_array_equal(run.recording.body_q[-1], env.world.link_poses()[0])
     assert env.auto_reset  # handed back as training expects it
+
+
+def test_skeleton_export_skins_meshes_with_the_link_motion(tmp_path):
+    """UsdSkel's own evaluation of the exported skeleton reproduces the recorded link poses, and a
+    rigidly bound mesh point follows its link."""
+    from pxr import Gf, Usd, UsdGeom, UsdSkel, Vt
+
+    from warpduel.export.usd_skel import pose_matrices
+
+    run = run_bouts("boxing", [load_player("random", "boxing")] * 2, [(0, 1)], duration=0.2, seed=2, record=True)
+    body_q = run.recording.body_q
+    path = write_bout_usd(bout_recording(run), tmp_path / "skel.usda", skeleton=True)
+    stage = Usd.Stage.Open(str(path))
+    assert stage.GetRootLayer().customLayerData["warpduel"]["frames"] == body_q.shape[0]
+    cache = UsdSkel.Cache()
+    for p, scope in enumerate(PLAYER_SCOPES):
+        root = UsdSkel.Root(stage.GetPrimAtPath(f"/World/{scope}"))
+        assert root
+        cache.Populate(root, Usd.PrimDefaultPredicate)
+        skel = UsdSkel.Skeleton(stage.GetPrimAtPath(f"/World/{scope}/Skeleton"))
+        query = cache.GetSkelQuery(skel)
+        assert list(query.GetJointOrder())[0] == "root" and len(query.GetJointOrder()) == 20
+        for f in (0, body_q.shape[0] // 2, body_q.shape[0] - 1):
+            world = query.ComputeJointWorldTransforms(UsdGeom.XformCache(Usd.TimeCode(f)))
+            expect = pose_matrices(body_q[f, p])
+            for got, want in zip(world, expect):
+                np.testing.assert_allclose(np.array(got), np.array(want), atol=1e-5)
+        # a glove mesh (striker) moves rigidly with the rwrist link
+        bindings = cache.ComputeSkelBindings(root, Usd.PrimDefaultPredicate)
+        meshes = [t for b in bindings for t in b.GetSkinningTargets()]
+        glove = next(t for t in meshes if t.GetPrim().GetName().startswith("rwrist_"))
+        rest = np.array(glove.GetPrim().GetAttribute("points").Get())
+        pts = Vt.Vec3fArray(rest.tolist())
+        last = body_q.shape[0] - 1
+        assert glove.ComputeSkinnedPoints(query.ComputeSkinningTransforms(Usd.TimeCode(last)), pts, Usd.TimeCode(last))
+        l = run.link_names.index("rwrist")
+        move = pose_matrices(body_q[0, p, l:l + 1])[0].GetInverse() * pose_matrices(body_q[last, p, l:l + 1])[0]
+        want = np.array([move.Transform(Gf.Vec3d(*map(float, v))) for v in rest])
+        np.testing.assert_allclose(np.array(pts), want, atol=1e-4)

@@ -10,6 +10,8 @@ Layout of the written stage (Z up, metres, 30 time codes per second):
           /<shape>              the link's collision geometry as Gprims with display colours
       custom float warpduel:strikeForce on each player scope, time-sampled (N)
 
+With ``skeleton=True`` each player is a UsdSkel SkelRoot instead (see usd_skel.py).
+
 The file is written to a temporary sibling and renamed, so a crash never leaves half a file.
 """
 
@@ -98,7 +100,7 @@ def _shape_colour(shape: Usd.Prim, player: int):
     return BODY_COLOURS[player]
 
 
-def _build_stage(rec: BoutRecording) -> Usd.Stage:
+def _build_stage(rec: BoutRecording, skeleton: bool = False) -> Usd.Stage:
     frames, players, links, _ = rec.body_q.shape
     if links != len(rec.link_names):
         raise ValueError(f"{links} links recorded but {len(rec.link_names)} link names")
@@ -134,10 +136,17 @@ def _build_stage(rec: BoutRecording) -> Usd.Stage:
     character = Usd.Stage.Open(str(rec.character))
     shapes = _link_shapes(character)
     times = [Usd.TimeCode(float(f)) for f in range(frames)]
+    parents = _link_parents(rec) if skeleton else None
     for p in range(players):
         scope_path = Sdf.Path(f"/World/{PLAYER_SCOPES[p]}")
-        scope = UsdGeom.Scope.Define(stage, scope_path).GetPrim()
-        for l, name in enumerate(rec.link_names):
+        if skeleton:
+            from warpduel.export.usd_skel import define_skel_player
+
+            scope = define_skel_player(stage, scope_path, rec.link_names, parents, rec.body_q[:, p], shapes,
+                                       lambda shape, p=p: _shape_colour(shape, p))
+        else:
+            scope = UsdGeom.Scope.Define(stage, scope_path).GetPrim()
+        for l, name in enumerate(rec.link_names if not skeleton else ()):
             xf = UsdGeom.Xform.Define(stage, scope_path.AppendChild(name))
             t_op = xf.AddTranslateOp(UsdGeom.XformOp.PrecisionFloat)
             o_op = xf.AddOrientOp(UsdGeom.XformOp.PrecisionFloat)
@@ -153,6 +162,15 @@ def _build_stage(rec: BoutRecording) -> Usd.Stage:
             for f, tc in enumerate(times):
                 attr.Set(float(rec.strike_force[f, p]), tc)
     return stage
+
+
+def _link_parents(rec: BoutRecording) -> list[int]:
+    from warpduel.motion.rig import load_rig
+
+    rig = load_rig(rec.character)
+    if tuple(rig.link_names) != tuple(rec.link_names):
+        raise ValueError("the recording's links are not the character's")
+    return [int(x) for x in rig.parents]
 
 
 def _usd_dict(d: dict) -> dict:
@@ -172,10 +190,11 @@ def _usd_dict(d: dict) -> dict:
     return out
 
 
-def write_bout_usd(rec: BoutRecording, path: str | Path) -> Path:
-    """Export ``rec`` to ``path`` (.usda text or .usd/.usdc binary) atomically."""
+def write_bout_usd(rec: BoutRecording, path: str | Path, skeleton: bool = False) -> Path:
+    """Export ``rec`` to ``path`` (.usda text or .usd/.usdc binary) atomically; ``skeleton``:
+    players as UsdSkel characters (see :mod:`warpduel.export.usd_skel`) instead of link Xforms."""
     path = check_export_path(Path(path))
-    stage = _build_stage(rec)
+    stage = _build_stage(rec, skeleton)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=path.parent or ".")
     os.close(fd)
     try:
