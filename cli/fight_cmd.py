@@ -85,8 +85,12 @@ def fight_command(
     if preview is not None:
         from warpduel.export.preview import write_preview
 
+        first = result.bouts[0]
+        score = (f"damage {first.damage[0]:.0f} : {first.damage[1]:.0f}" if sport == "boxing"
+                 else f"touches {len(first.touches[0])} : {len(first.touches[1])}")
         write_preview(result.recording.body_q, result.link_names, preview, fps=result.recording.fps,
-                      title=f"{sport}: {result.bouts[0].winner} ({', '.join(result.bouts[0].reasons)})")
+                      title=f"{sport}: {first.red} (red) vs {first.blue} (blue) — {first.summary}, {score}",
+                      events=result.recording.events)
     if as_json:
         for b in result.bouts:
             print(json.dumps({"sport": sport, "seed": seed, "duration_s": duration, **b.as_dict()}), flush=True)

@@ -245,3 +245,28 @@ def test_skeleton_export_skins_meshes_with_the_link_motion(tmp_path):
         move = pose_matrices(body_q[0, p, l:l + 1])[0].GetInverse() * pose_matrices(body_q[last, p, l:l + 1])[0]
         want = np.array([move.Transform(Gf.Vec3d(*map(float, v))) for v in rest])
         np.testing.assert_allclose(np.array(pts), want, atol=1e-4)
+
+
+def test_filmstrip_shows_start_touches_and_end():
+    from warpduel.export.preview import key_frames
+
+    events = [{"kind": "touch", "frame": 40, "player": "red", "force": 120.0},
+              {"kind": "touch", "frame": 75, "player": "blue", "force": 300.0}]
+    picks = key_frames(100, events, panels=5)
+    frames = [f for f, _ in picks]
+    assert frames == sorted(frames) and len(frames) == 5
+    assert frames[0] == 0 and frames[-1] == 99 and 40 in frames and 75 in frames
+    assert dict(picks)[75] == "blue touch 300 N"
+    assert len(key_frames(3, [], panels=8)) == 3  # never more panels than frames
+
+
+def test_mp4_preview(tmp_path):
+    import imageio.v3 as iio
+
+    from warpduel.export.preview import write_preview
+
+    run = run_bouts("fencing", [load_player("random", "fencing")] * 2, [(0, 1)], duration=0.2, seed=0, record=True)
+    path = write_preview(run.recording.body_q, run.link_names, tmp_path / "bout.mp4", fps=run.recording.fps)
+    video = iio.imread(path)
+    assert video.shape[0] == run.recording.body_q.shape[0] and video.shape[-1] == 3
+    assert [p.name for p in tmp_path.iterdir()] == ["bout.mp4"]  # no temporary left behind

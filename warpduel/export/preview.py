@@ -79,9 +79,25 @@ def _save_atomic(path: Path, write) -> Path:
     return path
 
 
+def key_frames(frames: int, events: list[dict], panels: int = 8) -> list[tuple[int, str]]:
+    """The filmstrip's panels: the start, every touch (as many as fit, strongest first), the end,
+    and evenly spaced frames of the approach and exchanges in between; in time order."""
+    picks: dict[int, str] = {0: "start", frames - 1: "end"}
+    touches = sorted((e for e in events if e.get("kind") == "touch"), key=lambda e: -float(e.get("force", 0)))
+    for e in touches[:max(0, panels - 2)]:
+        f = min(max(int(e["frame"]), 0), frames - 1)
+        picks[f] = f"{e['player']} touch {float(e.get('force', 0)):.0f} N"
+    for f in np.linspace(0, frames - 1, panels).round().astype(int):
+        if len(picks) >= min(panels, frames):
+            break
+        picks.setdefault(int(f), "")
+    return sorted(picks.items())
+
+
 def write_preview(body_q: np.ndarray, link_names, path: Path, fps: float = 30.0, title: str = "",
-                  panels: int = 8) -> Path:
-    """A filmstrip (.png: ``panels`` evenly spaced frames) or an animation (.gif / .mp4)."""
+                  panels: int = 8, events: list[dict] | None = None) -> Path:
+    """A filmstrip (.png: ``panels`` key frames, see :func:`key_frames`) or an animation
+    (.gif / .mp4, every frame)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -96,11 +112,10 @@ def write_preview(body_q: np.ndarray, link_names, path: Path, fps: float = 30.0,
     pad = 0.2
     lims = ((lo[0] - pad, hi[0] + pad), (min(lo[1], 0.0) - pad, hi[1] + pad))
     if path.suffix.lower() == ".png":
-        k = max(1, min(panels, frames))
-        picks = np.unique(np.linspace(0, frames - 1, k).round().astype(int))
+        picks = key_frames(frames, events or [], panels)
         fig, axes = plt.subplots(1, len(picks), figsize=(1.8 * len(picks), 2.6), squeeze=False)
-        for ax, f in zip(axes[0], picks):
-            _draw(ax, xy[f], edges, lims, f"t = {f / fps:.2f} s")
+        for ax, (f, label) in zip(axes[0], picks):
+            _draw(ax, xy[f], edges, lims, f"t = {f / fps:.2f} s" + (f"\n{label}" if label else ""))
         fig.suptitle(title, fontsize=9)
         fig.tight_layout()
         _save_atomic(path, lambda tmp: fig.savefig(tmp, dpi=100))
