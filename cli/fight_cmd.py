@@ -37,7 +37,8 @@ def _device(device: Optional[str]) -> str:
 
 def fight_command(
     sport: str = typer.Option("boxing", help="boxing or fencing."),
-    red: Optional[str] = typer.Option(None, help="Red player: a player_*.pt from `warpduel transfer`, or `random` "
+    red: Optional[str] = typer.Option(None, help="Red player: a player_*.pt from `warpduel transfer`, `random` or "
+                                      "`imitation` (motor skills without tactics) "
                                       "(default: the shipped policy)."),
     blue: Optional[str] = typer.Option(None, help="Blue player, as --red."),
     export: Optional[Path] = typer.Option(None, help="Write the first bout as USD (.usd, .usda, .usdc)."),
@@ -118,7 +119,8 @@ def fight_command(
 
 
 def eval_command(
-    checkpoints: list[str] = typer.Argument(..., help="player_*.pt checkpoints (the random baseline is added)."),
+    checkpoints: list[str] = typer.Argument(..., help="player_*.pt checkpoints; the random baseline and, when "
+                                            "the sport ships one, the imitation-only policy are added."),
     sport: str = typer.Option("boxing", help="boxing or fencing."),
     bouts: int = typer.Option(10, help="Bouts per pairing (sides swap after half), in parallel worlds."),
     duration: Optional[float] = typer.Option(None, help="Bout length in seconds (default: the sport's official one)."),
@@ -127,11 +129,12 @@ def eval_command(
     device: Optional[str] = typer.Option(None, help="cpu or cuda:N (default: the GPU when present)."),
     as_json: bool = typer.Option(False, "--json", help="Print the table and ratings as one JSON object."),
 ) -> None:
-    """Round robin between checkpoints and the random baseline: W/D/L matrix and Elo with 95% CIs."""
+    """Round robin between checkpoints and the baselines (random; imitation-only when shipped):
+    W/D/L matrix and Elo with 95% CIs."""
     import os
 
-    from warpduel.bout import RANDOM, check_duration, check_sport, load_player, round_robin_pairs, run_bouts, \
-        tournament_table
+    from warpduel.bout import IMITATION, RANDOM, check_duration, check_sport, load_player, round_robin_pairs, \
+        run_bouts, shipped_policy, tournament_table
     from warpduel.tournament import elo_with_intervals, plot_table
 
     check_sport(sport)
@@ -144,7 +147,8 @@ def eval_command(
         parent = output.parent if str(output.parent) else Path(".")
         if not parent.is_dir() or not os.access(parent, os.W_OK):
             raise WarpduelError(f"{output}: directory {parent} does not exist or is not writable")
-    specs = [c for c in checkpoints if c != RANDOM] + [RANDOM]
+    baselines = [RANDOM] + ([IMITATION] if shipped_policy(sport, IMITATION).is_file() else [])
+    specs = [c for c in checkpoints if c not in baselines] + baselines
     players = [load_player(s, sport) for s in specs]
     seen: dict[str, int] = {}
     for p in players:  # unique names for the table

@@ -114,19 +114,30 @@ def test_fencing_fight_cli(tmp_path, ckpts, capsys):
     _check_stage(usd)
 
 
-def test_eval_consistent(tmp_path, ckpts, capsys):
+def _tiny_decoder(path, sport: str):
+    torch.manual_seed(7)
+    cfg = PolicyConfig.for_sport(sport, expert_hidden=(8,))
+    Policy(798, cfg).save_decoder(path, meta={"sport": sport})
+    return path
+
+
+def test_eval_consistent(tmp_path, ckpts, capsys, monkeypatch):
+    shipped = tmp_path / "policies"
+    shipped.mkdir()
+    _tiny_decoder(shipped / "boxing_imitation.pt", "boxing")
+    monkeypatch.setenv("WARPDUEL_POLICY_DIR", str(shipped))
     png = tmp_path / "table.png"
     code, out, err = _cli(["eval", "--sport", "boxing", *ckpts["boxing"], "--bouts", "2", "--duration", "0.1",
                            "--device", "cpu", "-o", str(png), "--json"], capsys)
     assert code == 0, err
     d = json.loads(out.strip().splitlines()[-1])
-    assert len(d["names"]) == 3 and d["names"][-1] == "random"
+    assert d["names"][2:] == ["random", "imitation"]  # both baselines join the checkpoints
     w, dr, lo = np.array(d["wins"]), np.array(d["draws"]), np.array(d["losses"])
     np.testing.assert_array_equal(w, lo.T)  # wins of A over B = losses of B to A
     np.testing.assert_array_equal(dr, dr.T)
     games = w + w.T + dr
-    assert (games[~np.eye(3, dtype=bool)] == 2).all() and np.all(np.diag(games) == 0)
-    assert len(d["elo"]) == 3 and all(l <= e <= h for l, e, h in zip(d["elo_low"], d["elo"], d["elo_high"]))
+    assert (games[~np.eye(4, dtype=bool)] == 2).all() and np.all(np.diag(games) == 0)
+    assert len(d["elo"]) == 4 and all(l <= e <= h for l, e, h in zip(d["elo_low"], d["elo"], d["elo_high"]))
     assert png.is_file()
 
 
@@ -166,6 +177,8 @@ def _bad_cases(tmp_path, ckpts):
 
 def test_bad_input_fails_before_simulation(tmp_path, ckpts, capsys, monkeypatch):
     import warpduel.bout as bout
+
+    monkeypatch.setenv("WARPDUEL_POLICY_DIR", str(tmp_path / "no-policies"))  # "no shipped policy"
 
     def boom(*a, **k):
         raise AssertionError("simulated despite bad input")
@@ -270,3 +283,27 @@ def test_mp4_preview(tmp_path):
     video = iio.imread(path)
     assert video.shape[0] == run.recording.body_q.shape[0] and video.shape[-1] == 3
     assert [p.name for p in tmp_path.iterdir()] == ["bout.mp4"]  # no temporary left behind
+
+
+def test_compact_policies_load_and_act_alike(tmp_path, ckpts):
+    """float16 copies for the repository: smaller, same format checks, actions within 1e-2."""
+    from warpduel.ship import compact_checkpoint
+
+    src = ckpts["boxing"][0]
+    dst = compact_checkpoint(src, tmp_path / "boxing_red.pt")
+    assert dst.stat().st_size < 0.75 * os.path.getsize(src)
+    a, b = load_player(src, "boxing"), load_player(str(dst), "boxing")
+    obs = torch.randn(5, OBS_DIM["boxing"])
+    state = a.policy.initial_state(5)
+    with torch.no_grad():
+        ya = a.policy.act(obs, state, deterministic=True).actions
+        yb = b.policy.act(obs, state, deterministic=True).actions
+    assert (ya - yb).abs().max() < 1e-2
+    with pytest.raises(Exception):
+        load_player(str(dst), "fencing")  # still a boxing player
+
+    dec = compact_checkpoint(_tiny_decoder(tmp_path / "decoder.pt", "boxing"), tmp_path / "boxing_imitation.pt")
+    from warpduel.bout import imitation_player
+
+    player = imitation_player("boxing", dec)
+    assert player.name == "imitation" and player.policy.obs_dim == OBS_DIM["boxing"]

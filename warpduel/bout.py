@@ -24,6 +24,7 @@ import torch
 from warpduel.errors import WarpduelError
 
 RANDOM = "random"
+IMITATION = "imitation"  # the shipped imitation decoder under an untrained task encoder (ω ≈ uniform)
 SIDES = ("red", "blue")
 PLAYER_FORMAT = "warpduel-player-1"
 OBS_DIM = {"boxing": 582, "fencing": 698}
@@ -75,11 +76,37 @@ class Player:
         return self.policy is None
 
 
-def shipped_policy(sport: str, side: str, root: Path | None = None) -> Path:
+def policy_dir() -> Path:
+    """Where the shipped policies live; ``WARPDUEL_POLICY_DIR`` points elsewhere (your own set)."""
+    import os
+
     from warpduel.config import asset_path
 
-    root = root if root is not None else Path(asset_path("boxer.usda")).parent.parent / "policies"
-    return root / f"{sport}_{side}.pt"
+    env = os.environ.get("WARPDUEL_POLICY_DIR")
+    return Path(env) if env else Path(asset_path("boxer.usda")).parent.parent / "policies"
+
+
+def shipped_policy(sport: str, side: str, root: Path | None = None) -> Path:
+    """``side`` red / blue (competitive players) or imitation (the pretrained motor decoder)."""
+    return (root if root is not None else policy_dir()) / f"{sport}_{side}.pt"
+
+
+def imitation_player(sport: str, path: Path | None = None, seed: int = 0) -> Player:
+    """The motor skills without tactics: the imitation decoder under a fresh task encoder, which
+    starts close to uniform expert weights — where transfer begins (an eval baseline)."""
+    from warpduel.transfer import build_player_policy, read_decoder
+
+    path = path or shipped_policy(sport, IMITATION)
+    if not path.is_file():
+        raise WarpduelError(f"no imitation decoder for {sport} ({path} is missing)",
+                            hint="pretrain one, or drop the imitation baseline")
+    decoder = read_decoder(path)
+    body_dim = decoder["decoder"]["body_dim"]  # checked against the character by build_player_policy
+    with torch.random.fork_rng(devices=[]):
+        torch.manual_seed(seed)
+        policy = build_player_policy(sport, OBS_DIM[sport], body_dim, ACTION_DIM, path, decoder, "cpu")
+    policy.eval()
+    return Player(IMITATION, policy, str(path))
 
 
 def load_player(spec: str, sport: str, name: str | None = None) -> Player:
@@ -87,6 +114,8 @@ def load_player(spec: str, sport: str, name: str | None = None) -> Player:
     check_sport(sport)
     if spec == RANDOM:
         return Player(name or RANDOM)
+    if spec == IMITATION:
+        return imitation_player(sport)
     path = Path(spec)
     if not path.is_file():
         raise WarpduelError(f"{path}: player checkpoint not found",

@@ -1,0 +1,60 @@
+"""Compact copies of trained policies for the repository (``assets/policies/``).
+
+Network weights are stored as float16 (loading casts them back to float32; actions move by
+~1e-3 rad); the observation-normaliser statistics stay float32 (sample counts overflow float16).
+That halves the files every clone and every GPU call carries. Both formats are handled: player
+checkpoints from ``warpduel transfer`` and ``decoder.pt`` from ``warpduel pretrain``.
+
+    python3 -m warpduel.ship runs/transfer/checkpoints/player_red.pt assets/policies/boxing_red.pt
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import torch
+
+from warpduel.errors import WarpduelError
+from warpduel.learn.checkpoint import atomic_torch_save
+
+_KEEP_FP32 = ("obs_norm.", "log_std")
+
+
+def _half(state: dict, keep=_KEEP_FP32) -> dict:
+    return {k: v.half() if v.is_floating_point() and not k.startswith(keep) else v for k, v in state.items()}
+
+
+def compact_checkpoint(src: str | Path, dst: str | Path, meta: dict | None = None) -> Path:
+    """Write the float16 copy of a player or decoder checkpoint ``src`` to ``dst``; ``meta`` is
+    merged into the file's provenance (``meta`` key)."""
+    from warpduel.bout import PLAYER_FORMAT
+    from warpduel.policy import DECODER_FORMAT
+
+    try:
+        payload = torch.load(src, map_location="cpu", weights_only=True)
+    except Exception as e:
+        raise WarpduelError(f"{src}: not a readable checkpoint ({type(e).__name__})") from None
+    fmt = payload.get("format") if isinstance(payload, dict) else None
+    if fmt not in (PLAYER_FORMAT, DECODER_FORMAT):
+        raise WarpduelError(f"{src}: neither a player checkpoint nor a decoder.pt")
+    out = dict(payload)
+    out["state_dict"] = _half(payload["state_dict"])
+    out["meta"] = {**payload.get("meta", {}), **(meta or {}), "compacted": "float16 weights"}
+    return atomic_torch_save(out, dst)
+
+
+def main(argv: list[str]) -> int:
+    if len(argv) != 2:
+        print(__doc__.strip().splitlines()[-1].strip())
+        return 2
+    try:
+        print(f"wrote {compact_checkpoint(argv[0], argv[1])}")
+    except WarpduelError as e:
+        print(f"warpduel error: {e}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main(sys.argv[1:]))
