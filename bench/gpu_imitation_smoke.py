@@ -30,13 +30,16 @@ def sway_clip(seconds=20.0) -> Clip:
 
 
 def main(envs: int, steps: int) -> None:
+    t_start = time.perf_counter()
     env = ImitationEnv([sway_clip()], "boxing", num_envs=envs, device="cuda:0", seed=0)
+    print(f"built in {time.perf_counter() - t_start:.1f} s", flush=True)
     env.reset()
     gen = torch.Generator(device=env.device).manual_seed(0)
     finite = True
     for _ in range(3):
         env.step(torch.randn(envs, 51, device=env.device, generator=gen) * 0.2)
     torch.cuda.synchronize()
+    print(f"first steps done at {time.perf_counter() - t_start:.1f} s", flush=True)
     t0 = time.perf_counter()
     rewards = []
     for _ in range(steps):

@@ -1,20 +1,21 @@
 #!/usr/bin/env bash
 # Chained GPU training for the shipped policies; each stage fits one 10-minute device call and
 # resumes what the previous stage left in /tmp/runs (kept while the machine stays warm).
-#   bash bench/gpu_stage.sh first|second|third      results → $OUT
+#   bash bench/gpu_stage.sh first|second|third|pretrain-both      results → $OUT
 # Minutes per training step come from PRE_MIN / TR_MIN (defaults below).
 set -uo pipefail
 OUT=${OUT:-/tmp/out}; R=${RUNS:-/tmp/runs}; mkdir -p "$OUT" "$R"
-W="python3 -m warpduel.cli"; DEV=${DEV:-cuda}  # DEV=cpu EXTRA="--worlds 4 ..." tries a stage on the CPU
+W="python3 -P -m warpduel.cli"; DEV=${DEV:-cuda}  # DEV=cpu EXTRA="--worlds 4 ..." tries a stage on the CPU
 PRE=assets/configs/pretrain-short.toml; TR=assets/configs/transfer-short.toml
 
-bring_back() {  # run dir → $OUT/NAME: config, metrics, summary, checkpoints split to ≤ 15 MiB parts
-  local src=$1 name=$2; mkdir -p "$OUT/$name"
-  cp "$src"/config.toml "$src"/metrics.jsonl "$OUT/$name/" 2>/dev/null
-  for f in "$src"/checkpoints/{decoder,player_red,player_blue,player_shared,latest}.pt; do
-    [ -f "$f" ] && split -b 15M -d "$f" "$OUT/$name/$(basename "$f").part"
-  done
-  python3 bench/run_summary.py "$src" --every ${EVERY:-10} "--keys=${KEYS:-}" 2>&1 | tee "$OUT/$name/summary.jsonl" | tail -4
+bring_back() {  # run dir → $OUT/NAME.tar (config, metrics, summary, log, small checkpoints) + latest.pt parts
+  local src=$1 name=$2 tmp; tmp=$(mktemp -d); mkdir -p "$tmp/$name"
+  cp "$src"/config.toml "$src"/metrics.jsonl "$OUT/$name.log" "$tmp/$name/" 2>/dev/null
+  for f in "$src"/checkpoints/{decoder,player_red,player_blue,player_shared}.pt; do [ -f "$f" ] && cp "$f" "$tmp/$name/"; done
+  python3 bench/run_summary.py "$src" --every ${EVERY:-10} "--keys=${KEYS:-}" 2>&1 | tee "$tmp/$name/summary.jsonl" | tail -4
+  tar -C "$tmp" -cf "$OUT/$name.tar" "$name" && rm -f "$OUT/$name.log"
+  [ -f "$src/checkpoints/latest.pt" ] && split -b 15M -d "$src/checkpoints/latest.pt" "$OUT/$name.latest.pt.part"
+  rm -rf "$tmp"
 }
 
 train() {  # KIND SPORT NAME MINUTES ARGS... : start or resume
@@ -33,7 +34,7 @@ bouts() {  # SPORT RED BLUE N NAME
 
 case ${1:-} in
   first)
-    timeout 180 python3 bench/gpu_imitation_smoke.py 4096 60 2>&1 | tail -3 | tee "$OUT/smoke.txt"
+    timeout ${SMOKE_S:-240} python3 bench/gpu_imitation_smoke.py 4096 60 2>&1 | tee "$OUT/smoke.txt" | tail -5
     timeout 150 $W bench --sport boxing --worlds 4096 --players 1 --json 2>&1 | tail -1 | tee "$OUT/bench_p1.jsonl"
     train pretrain boxing pre_boxing "${PRE_MIN:-5}" --motion .data/boxing_cmu.npz --config $PRE
     timeout 150 $W transfer --sport boxing --from "$R/pre_boxing" --worlds 1024 --iterations 1 --device cuda \
@@ -48,5 +49,8 @@ case ${1:-} in
       bouts $s "$R/tr_$s/checkpoints/player_red.pt" "$R/tr_$s/checkpoints/player_blue.pt" 100 bouts_$s
       bouts $s random random 100 bouts_${s}_random
     done ;;
-  *) echo "usage: $0 first|second|third"; exit 2 ;;
+  pretrain-both)
+    train pretrain boxing pre_boxing "${PRE_MIN:-3}" --motion .data/boxing_cmu.npz --config $PRE
+    train pretrain fencing pre_fencing "${PRE_MIN2:-2.5}" --config $PRE ;;
+  *) echo "usage: $0 first|second|third|pretrain-both"; exit 2 ;;
 esac

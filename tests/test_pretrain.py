@@ -131,3 +131,22 @@ def test_cli_rejects_a_non_positive_time_limit(tmp_path):
                           "--run-dir", str(tmp_path / "r")], capture_output=True, text=True)
     assert out.returncode == 2 and "--time-limit" in out.stderr + out.stdout and "Traceback" not in out.stderr
     assert not (tmp_path / "r").exists()
+
+
+def test_experts_start_at_the_mean_pose(clip_file, tmp_path):
+    """Fresh runs start every expert's mean action at the clips' mean pose (dense early reward)."""
+    from warpduel.motion.clip import load_clips
+    from warpduel.pretrain import mean_pose
+    from warpduel.policy import Policy, PolicyConfig
+
+    pose = mean_pose(load_clips(clip_file))
+    policy = Policy(798, PolicyConfig.for_sport("boxing"))
+    policy.decoder.init_output_bias(pose)
+    obs = torch.zeros(3, 798)
+    out = policy.act(obs, policy.initial_state(3), deterministic=True)
+    assert torch.allclose(out.actions, pose.expand(3, -1), atol=0.05)  # hidden layers add ~0.01-gain noise
+    run = tmp_path / "r"
+    pretrain(_cfg(clip_file, 1), run)
+    ckpt = torch.load(run / "checkpoints" / "latest.pt", weights_only=True)
+    bias = ckpt["state"]["policy"]["decoder.layers.2.bias"]
+    assert torch.allclose(bias, pose.expand_as(bias), atol=0.05)  # one small update later

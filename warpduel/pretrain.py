@@ -33,6 +33,7 @@ class PretrainConfig:
     motion: tuple[str, ...] = ()  # files, directories or .npz; empty = the sport's built-in clips
     mirror: bool = False
     checkpoint_every: int = 50
+    init_mean_pose: bool = True  # experts start at the clips' mean pose (see MotorDecoder.init_output_bias)
     sim: SimConfig = field(default_factory=SimConfig)
     imitation: ImitationConfig = field(default_factory=ImitationConfig)
     ppo: PPOConfig = field(default_factory=PPOConfig)
@@ -85,6 +86,14 @@ def load_motion(cfg: PretrainConfig):
     return clips
 
 
+def mean_pose(clips):
+    """Mean joint angles over every frame of ``clips`` — in action order (joint_q after the root)."""
+    import numpy as np
+    import torch
+
+    return torch.as_tensor(np.concatenate([c.joint_q[:, 7:] for c in clips]).mean(0), dtype=torch.float32)
+
+
 @dataclass
 class PretrainResult:
     run_dir: Path
@@ -118,6 +127,8 @@ def pretrain(cfg: PretrainConfig, run_dir: str | Path, *, device: str = "cpu", r
     comm.barrier()
     policy_cfg = dataclasses.replace(cfg.policy, body_dim=env.body_dim, action_dim=env.action_dim)
     policy = Policy(env.obs_dim, policy_cfg).to(env.device)
+    if cfg.init_mean_pose:
+        policy.decoder.init_output_bias(mean_pose(clips))  # a resumed run then loads its own weights
     trainer = Trainer(env, policy, cfg.ppo, seed=cfg.seed, comm=comm)
     ckpt_dir = run_path / "checkpoints"
     latest = latest_checkpoint(ckpt_dir, ctx.rank, ctx.world_size)
