@@ -112,6 +112,8 @@ def import_cmd(
     output: Path = typer.Option(..., "-o", "--output", help="Clip file to write (.npz)."),
     mirror: bool = typer.Option(False, "--mirror", help="Also store a left/right mirrored copy of every clip."),
     joint_map: Optional[Path] = typer.Option(None, "--joint-map", help="TOML [joints] table: character joint = source joint."),
+    smooth: float = typer.Option(0.0, "--smooth", help="Gaussian low-pass of the capture before resampling to 30 Hz "
+                                 "(σ in seconds, e.g. 0.03; 0 = off): less jitter in the reference velocities."),
 ) -> None:
     """Retarget motion files onto the character and save them as one clip file. A folder imports every
     .bvh / .amc inside it; files that fail are listed (one line each) and skipped."""
@@ -124,6 +126,8 @@ def import_cmd(
     from warpduel.motion.mirror import with_mirrors
 
     _check_output(output)
+    if not 0.0 <= smooth <= 0.5:
+        raise WarpduelError(f"--smooth must be between 0 and 0.5 s, got {smooth}", hint="e.g. --smooth 0.03")
     if joint_map is not None and not joint_map.is_file():
         raise MotionError(str(joint_map), "joint map file not found")
     paths: list[str] = []
@@ -148,7 +152,7 @@ def import_cmd(
             while name in names:
                 name += "_" + Path(path).suffix.lstrip(".").lower()
             try:
-                loaded = load_input(path, joint_map, name=name)
+                loaded = load_input(path, joint_map, name=name, smooth_s=smooth)
             except WarpduelError as e:
                 if single:
                     raise

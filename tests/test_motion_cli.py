@@ -259,3 +259,14 @@ def test_other_bad_arguments(tmp_path, files):
     empty.mkdir()
     _one_error_line(_cli("import", empty, "-o", tmp_path / "c.npz"), "empty_dir", "no .bvh")
     assert not (tmp_path / "c.npz").exists()
+
+
+def test_import_smooth_option(tmp_path):
+    out = tmp_path / "s.npz"
+    _one_error_line(_cli("import", CMU_13_17, "-o", out, "--smooth", "-1"), "--smooth")
+    assert not out.exists()
+    if not CMU_13_17.exists():
+        pytest.skip(f"{CMU_13_17} not present")
+    res = _cli("import", CMU_13_17, "-o", out, "--smooth", "0.03")
+    assert res.returncode == 0, res.stderr
+    assert out.is_file() and "13_17" in res.stdout

@@ -228,3 +228,31 @@ def test_config_resample_rate(takes, rig):
     assert clip.fps == 60.0 and abs(clip.duration - (mocap.num_frames - 1) / mocap.fps) <= 1 / 60
     pos, rot, _, _ = forward_kinematics(rig, clip.joint_q)
     assert foot_heights(rig, pos, rot).min() == pytest.approx(0.0, abs=1e-9)
+
+
+def test_lowpass_keeps_slow_motion_and_removes_jitter():
+    from warpduel.motion.retarget import gaussian_lowpass, smooth_rotations
+
+    t = np.arange(480) / 120.0
+    slow = np.sin(2 * np.pi * 1.0 * t)[:, None]  # a 1 Hz swing survives
+    jitter = 0.01 * np.where(np.arange(480) % 2, 1.0, -1.0)[:, None]  # 60 Hz marker jitter does not
+    out = gaussian_lowpass(slow + jitter, 0.02 * 120)
+    assert np.abs(out - slow)[20:-20].max() < 0.02 and np.abs(np.diff(out - slow, axis=0))[20:-20].max() < 1e-3
+    np.testing.assert_allclose(gaussian_lowpass(np.ones((10, 3)), 2.0), 1.0)
+    q = quat_from_euler(np.stack([np.zeros(50), np.linspace(0, 1, 50), np.zeros(50)], 1), "XYZ")
+    q[::2] *= -1  # the same rotations with alternating signs
+    s = smooth_rotations(q, 1.5)
+    np.testing.assert_allclose(np.linalg.norm(s, axis=-1), 1.0, atol=1e-12)
+    angle = 2 * np.arccos(np.clip(np.abs((s * q).sum(-1)), 0, 1))
+    assert angle[5:-5].max() < 1e-3  # a steady turn is kept, signs no obstacle
+
+
+def test_smoothing_lowers_reference_velocity_jitter(takes, rig):
+    mocap = takes["13_18_bvh"][0]
+    raw = takes["13_18_bvh"][1]
+    smooth, _ = retarget(mocap, rig, config=MotionConfig(smooth_s=0.04))
+    jump = [(np.diff(c.joint_qd[:, 6:], axis=0) ** 2).mean() for c in (raw, smooth)]
+    assert jump[1] < 0.8 * jump[0]  # measured: 13_17 5.2 → 3.4 (rad/s)² per joint and frame
+    pos_raw, _, _, _ = forward_kinematics(rig, raw.joint_q)
+    pos_s, _, _, _ = forward_kinematics(rig, smooth.joint_q)
+    assert np.abs(pos_raw - pos_s).max() < 0.1  # the motion itself stays

@@ -54,8 +54,10 @@ def motion_files(folder: Path) -> list[Path]:
     return sorted(p for p in folder.iterdir() if p.is_file() and p.suffix.lower() in MOTION_SUFFIXES)
 
 
-def load_input(spec: str | Path, joint_map: str | Path | None = None, name: str | None = None) -> LoadedInput:
-    """Read and (for mocap) retarget one input. Raises :class:`MotionError` / :class:`WarpduelError`."""
+def load_input(spec: str | Path, joint_map: str | Path | None = None, name: str | None = None,
+               smooth_s: float = 0.0) -> LoadedInput:
+    """Read and (for mocap) retarget one input (``smooth_s``: see MotionConfig). Raises
+    :class:`MotionError` / :class:`WarpduelError`."""
     from . import builtin  # noqa: PLC0415
 
     spec = str(spec)
@@ -90,12 +92,14 @@ def load_input(spec: str | Path, joint_map: str | Path | None = None, name: str 
     if suffix not in MOTION_SUFFIXES:
         raise MotionError(spec, f"unknown motion file type {path.suffix!r}",
                           hint="use .bvh, .amc (+ .asf), .npz clip files or builtin:boxing / builtin:fencing")
+    from .config import MotionConfig  # noqa: PLC0415
     from .retarget import read_mocap, retarget  # noqa: PLC0415
 
     mocap = read_mocap(path)
     rig = builtin.builtin_rig("boxing")
     try:
-        clip, report = retarget(mocap, rig, joint_map=joint_map, name=name or path.stem)
+        clip, report = retarget(mocap, rig, joint_map=joint_map, name=name or path.stem,
+                                config=MotionConfig(smooth_s=smooth_s))
     except (ValueError, FloatingPointError, np.linalg.LinAlgError) as e:  # degenerate data
         raise MotionError(spec, f"cannot retarget this motion ({e})") from None
     if not (np.isfinite(clip.joint_q).all() and np.isfinite(clip.joint_qd).all()):

@@ -153,8 +153,37 @@ def read_mocap(path: str | Path, asf: str | Path | None = None) -> Mocap:
 # ---------------------------------------------------------------- the steps
 
 
-def resample(mocap: Mocap, joints: list[int], fps: float) -> tuple[np.ndarray, np.ndarray]:
-    """Global rotations (K, len(joints), 4) and root positions (K, 3) at ``fps``."""
+def gaussian_lowpass(x: np.ndarray, sigma: float) -> np.ndarray:
+    """Gaussian filter along axis 0 (``sigma`` in samples), ends padded with the edge values."""
+    if sigma <= 0 or len(x) < 2:
+        return x
+    r = int(np.ceil(3 * sigma))
+    k = np.exp(-0.5 * (np.arange(-r, r + 1) / sigma) ** 2)
+    k /= k.sum()
+    pad = np.concatenate([np.repeat(x[:1], r, 0), x, np.repeat(x[-1:], r, 0)])
+    out = np.zeros_like(x, dtype=np.float64)
+    for i, w in enumerate(k):  # 2r+1 shifted adds: vectorised over frames and channels
+        out += w * pad[i:i + len(x)]
+    return out
+
+
+def smooth_rotations(q: np.ndarray, sigma: float) -> np.ndarray:
+    """Low-pass unit quaternions (K, ..., 4): sign-continuous components filtered, renormalised
+    (accurate for the small frame-to-frame rotations of mocap)."""
+    if sigma <= 0:
+        return q
+    q = q.copy()
+    for k in range(1, len(q)):  # hemisphere continuity, so averaging never crosses q ~ -q
+        flip = (q[k] * q[k - 1]).sum(-1) < 0
+        q[k][flip] *= -1
+    f = gaussian_lowpass(q, sigma)
+    return f / np.linalg.norm(f, axis=-1, keepdims=True)
+
+
+def resample(mocap: Mocap, joints: list[int], fps: float, smooth_s: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """Global rotations (K, len(joints), 4) and root positions (K, 3) at ``fps``; ``smooth_s``: a
+    Gaussian low-pass (σ in seconds) at the source rate first, so that decimating 120 Hz capture to
+    the control rate does not alias marker jitter into the reference velocities."""
     n = mocap.num_frames
     last = (n - 1) / mocap.fps
     k = int(np.floor(last * fps + 1e-6)) + 1
@@ -162,9 +191,9 @@ def resample(mocap: Mocap, joints: list[int], fps: float) -> tuple[np.ndarray, n
     i0 = np.minimum(np.floor(u + 1e-9).astype(np.int64), n - 1)
     i1 = np.minimum(i0 + 1, n - 1)
     a = np.clip(u - i0, 0.0, 1.0)
-    g = mocap.global_rotations()[:, joints]
+    g = smooth_rotations(mocap.global_rotations()[:, joints], smooth_s * mocap.fps)
     rot = quat_slerp(g[i0], g[i1], np.broadcast_to(a[:, None], (k, len(joints))))
-    root = mocap.root_positions
+    root = gaussian_lowpass(mocap.root_positions, smooth_s * mocap.fps)
     pos = root[i0] + a[:, None] * (root[i1] - root[i0])
     return rot, pos
 
@@ -329,7 +358,8 @@ def retarget(
                              overrides, where)
 
     links = [rig.link_index(k) for k in jmap]
-    src_rot, src_root = resample(mocap, [mocap.joint_index(jmap[rig.link_names[j]]) for j in links], config.fps)
+    src_rot, src_root = resample(mocap, [mocap.joint_index(jmap[rig.link_names[j]]) for j in links], config.fps,
+                                 config.smooth_s)
     frames = len(src_root)
     align = rest_alignment(mocap, rig, jmap, {j: src_rot[:, i] for i, j in enumerate(links)})
     g = character_globals(rig, {j: quat_mul(src_rot[:, i], align[j]) for i, j in enumerate(links)}, frames)
