@@ -281,20 +281,20 @@ def _play(env, sport, players, pairs, groups, duration, seed, record, dev, gen, 
         rea = info["reason"].cpu().numpy()
         pen = info["reward_terms"][..., 4].cpu().numpy() if "reward_terms" in info else np.zeros((E, 2))
         live = ~done
-        for e in np.nonzero(live)[0]:
-            damage[e] += dmg[e]
-            for p in (0, 1):
-                if touch[e, p]:
-                    touches[e][p].append(round(t * dt, 6))
-                    if record and e == 0:
-                        f = force[e, p] if force[e, p] > 0 else dmg[e, p]
-                        events.append({"kind": "touch", "time": round(t * dt, 6), "frame": t, "player": SIDES[p],
-                                       "force": float(f)})
-            if fin[e]:
-                done[e] = True
-                winner[e], reason[e], end_step[e] = int(win[e]), int(rea[e]), t
-                if int(rea[e]) & _FALL:
-                    fell[e] = pen[e] != 0 if np.any(pen[e] != 0) else [True, True]
+        damage[live] += dmg[live]
+        for e, p in zip(*np.nonzero(touch & live[:, None])):  # touches are rare: a short list
+            touches[e][p].append(round(t * dt, 6))
+            if record and e == 0:
+                f = force[e, p] if force[e, p] > 0 else dmg[e, p]
+                events.append({"kind": "touch", "time": round(t * dt, 6), "frame": t, "player": SIDES[p],
+                               "force": float(f)})
+        ended = live & fin
+        done |= ended
+        winner[ended], reason[ended], end_step[ended] = win[ended], rea[ended], t
+        # a fall names who fell through the fall penalty; without one, count both
+        fall = ended & ((rea.astype(np.int64) & _FALL) != 0)
+        penalised = pen != 0
+        fell[fall] = np.where(penalised[fall].any(axis=1, keepdims=True), penalised[fall], True)
         if record and live[0]:  # the finishing step too: no auto-reset has moved world 0 away
             frames.append(world.link_poses()[0].copy())
             forces.append(force[0].astype(np.float32))
