@@ -90,7 +90,7 @@ def fight_command(
         score = (f"damage {first.damage[0]:.0f} : {first.damage[1]:.0f}" if sport == "boxing"
                  else f"touches {len(first.touches[0])} : {len(first.touches[1])}")
         write_preview(result.recording.body_q, result.link_names, preview, fps=result.recording.fps,
-                      title=f"{sport}: {first.red} (red) vs {first.blue} (blue) — {first.summary}, {score}",
+                      title=f"{sport}: {first.red} vs {first.blue} — {first.summary}, {score}",
                       events=result.recording.events)
     if as_json:
         for b in result.bouts:

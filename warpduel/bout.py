@@ -99,7 +99,7 @@ def imitation_player(sport: str, path: Path | None = None, seed: int = 0) -> Pla
     path = path or shipped_policy(sport, IMITATION)
     if not path.is_file():
         raise WarpduelError(f"no imitation decoder for {sport} ({path} is missing)",
-                            hint="pretrain one, or drop the imitation baseline")
+                            hint=f"pretrain one, then: python3 -m warpduel.ship RUN/checkpoints/decoder.pt {path}")
     decoder = read_decoder(path)
     body_dim = decoder["decoder"]["body_dim"]  # checked against the character by build_player_policy
     with torch.random.fork_rng(devices=[]):
