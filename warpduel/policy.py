@@ -143,7 +143,7 @@ class MotorDecoder(nn.Module):
         """Start every expert at ``pose`` (A,) instead of the rest pose: with absolute PD targets
         and the multiplicative imitation reward, actions near the rest pose earn ~e⁻⁴⁰ (the
         servos snap to it, e_vel explodes), so PPO sees no signal; near the motions' mean pose
-        the reward starts around 0.2–0.3 (measured on the built-in and CMU clips)."""
+        the built-in clips earn 0.25–0.47 (``bench/open_loop_tracking.py``)."""
         self.layers[-1].bias.copy_(pose.to(self.layers[-1].bias).expand_as(self.layers[-1].bias))
 
     def describe(self) -> dict[str, Any]:
