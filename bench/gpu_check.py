@@ -8,7 +8,6 @@ import json
 import time
 
 import numpy as np
-import warp as wp
 
 from warpduel.config import BOXING, WorldConfig
 from warpduel.world import DuelWorld
