@@ -149,6 +149,9 @@ def plot(
     console.print(f"wrote {plot_run(run_dir, output)}")
 
 
+_TIME_LIMIT_HELP = "Stop after the iteration that ends past this many minutes (checkpointed; continue with --resume)."
+
+
 @app.command()
 def pretrain(
     sport: str = typer.Option("boxing", help="boxing or fencing."),
@@ -162,8 +165,7 @@ def pretrain(
     resume: bool = typer.Option(False, help="Continue the run in --run-dir from its latest checkpoint."),
     seed: int = typer.Option(0, help="Seed for worlds, policy and PPO (ranks use seed + rank)."),
     config: Optional[Path] = typer.Option(None, help="TOML file with overrides ([sim], [ppo], [policy], [imitation])."),
-    time_limit: Optional[float] = typer.Option(None, "--time-limit", help="Stop after the iteration that ends past "
-                                               "this many minutes (checkpointed; continue with --resume)."),
+    time_limit: Optional[float] = typer.Option(None, "--time-limit", help=_TIME_LIMIT_HELP),
     set_: list[str] = typer.Option([], "--set", help="Override one setting, e.g. --set ppo.lr=1e-4."),
 ) -> None:
     """Stage 1: learn one imitation policy that tracks the motion clips (PPO; DD-PPO under torchrun).
@@ -208,8 +210,7 @@ def transfer(
     shared_policy: bool = typer.Option(False, help="One policy for both players instead of one each."),
     seed: int = typer.Option(0, help="Seed for worlds, policies and PPO."),
     config: Optional[Path] = typer.Option(None, help="TOML file with overrides ([sim], [ppo], [schedule])."),
-    time_limit: Optional[float] = typer.Option(None, "--time-limit", help="Stop after the iteration that ends past "
-                                               "this many minutes (checkpointed; continue with --resume)."),
+    time_limit: Optional[float] = typer.Option(None, "--time-limit", help=_TIME_LIMIT_HELP),
     set_: list[str] = typer.Option([], "--set", help="Override one setting, e.g. --set ppo.lr=1e-4."),
 ) -> None:
     """Stage 2: reuse the imitation motor decoder; train a task encoder per player by self-play."""

@@ -122,7 +122,8 @@ def import_cmd(
 
     from warpduel.errors import MotionError
     from warpduel.motion.clip import save_clips
-    from warpduel.motion.inspect import atomic_output, load_input, motion_files
+    from warpduel.atomic import atomic_output
+    from warpduel.motion.inspect import load_input, motion_files
     from warpduel.motion.mirror import with_mirrors
 
     _check_output(output)

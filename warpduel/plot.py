@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from warpduel.atomic import atomic_output
 from warpduel.errors import WarpduelError
 from warpduel.learn.rundir import read_metrics
 
@@ -62,8 +63,9 @@ def plot_run(run_dir: str | Path, out: str | Path) -> Path:
         ax.axis("off")
     fig.suptitle(f"{Path(run_dir).name}: {len(rows)} iterations")
     fig.tight_layout()
-    tmp = out.with_name(f".{out.stem}.tmp{out.suffix}")
-    fig.savefig(tmp, dpi=110)
-    plt.close(fig)
-    tmp.replace(out)
+    try:
+        with atomic_output(out, suffix=out.suffix) as tmp:
+            fig.savefig(tmp, dpi=110)
+    finally:
+        plt.close(fig)
     return out

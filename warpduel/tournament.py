@@ -13,6 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
+from warpduel.atomic import atomic_output
+
 ELO_SCALE = 400.0 / np.log(10.0)
 
 
@@ -114,8 +116,9 @@ def plot_table(table: Table, elo, low, high, out: Path, title: str) -> Path:
     ax1.grid(alpha=0.3)
     fig.suptitle(title)
     fig.tight_layout()
-    tmp = out.with_name(f".{out.stem}.tmp{out.suffix}")
-    fig.savefig(tmp, dpi=110)
-    plt.close(fig)
-    tmp.replace(out)
+    try:
+        with atomic_output(out, suffix=out.suffix) as tmp:
+            fig.savefig(tmp, dpi=110)
+    finally:
+        plt.close(fig)
     return out

@@ -155,8 +155,8 @@ def transfer(cfg: TransferConfig, run_dir: str | Path, *, device: str = "cpu", r
             trainer, total=cfg.iterations, samples_per_iter=samples_per_iter, checkpoint_every=cfg.checkpoint_every,
             device=env.device, save_latest=lambda: trainer.save(latest, config=config_to_dict(cfg)),
             save_extra=save_players, extra_metrics=lambda m: m.update(env.consume_stats()),
-            log=run.log if run is not None else None, on_iteration=on_iteration if ctx.rank == 0 else None, time_limit_s=time_limit_s,
-            time_offset_s=time_offset_s)
+            log=run.log if run is not None else None, on_iteration=on_iteration if ctx.rank == 0 else None,
+            time_limit_s=time_limit_s, time_offset_s=time_offset_s)
     finally:
         if run is not None:
             run.close()

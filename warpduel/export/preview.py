@@ -7,11 +7,11 @@ PNG and GIF use matplotlib (+ Pillow); mp4 needs imageio-ffmpeg, checked up fron
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import numpy as np
 
+from warpduel.atomic import atomic_output
 from warpduel.errors import WarpduelError
 from warpduel.export.usd_bout import check_writable_dir
 
@@ -69,13 +69,8 @@ def _draw(ax, xy: np.ndarray, edges, lims, title: str) -> None:
 
 
 def _save_atomic(path: Path, write) -> Path:
-    tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
-    try:
+    with atomic_output(path, suffix=path.suffix) as tmp:  # the suffix tells writers the format
         write(tmp)
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
     return path
 
 

@@ -18,13 +18,13 @@ The file is written to a temporary sibling and renamed, so a crash never leaves 
 from __future__ import annotations
 
 import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 from pxr import Gf, Sdf, Usd, UsdGeom, UsdPhysics
 
+from warpduel.atomic import atomic_output
 from warpduel.errors import WarpduelError
 
 PLAYER_SCOPES = ("Red", "Blue")
@@ -195,16 +195,7 @@ def write_bout_usd(rec: BoutRecording, path: str | Path, skeleton: bool = False)
     players as UsdSkel characters (see :mod:`warpduel.export.usd_skel`) instead of link Xforms."""
     path = check_export_path(Path(path))
     stage = _build_stage(rec, skeleton)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=path.parent or ".")
-    os.close(fd)
-    try:
+    with atomic_output(path, suffix=path.suffix) as tmp:  # the suffix picks USD's text or binary format
         if not stage.GetRootLayer().Export(tmp):
             raise WarpduelError(f"{path}: USD export failed")
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; the result should read like any file
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
     return path

@@ -16,7 +16,7 @@ import numpy as np
 
 from ..errors import WarpduelError
 from .clip import Clip
-from .inspect import atomic_output
+from ..atomic import atomic_output
 from .mirror import mirror_partner
 from .quat import quat_rotate
 from .rig import CharacterRig, forward_kinematics

@@ -1,0 +1,33 @@
+"""Write files so that a reader never sees half of one: write a temporary sibling, then rename."""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import tempfile
+from pathlib import Path
+
+from warpduel.errors import WarpduelError
+
+
+@contextlib.contextmanager
+def atomic_output(path: str | Path, suffix: str = ".tmp"):
+    """Yield a temporary path next to ``path``; on success it is renamed onto ``path`` (with the
+    usual permissions), on failure removed: a reader never sees a half-written file."""
+    path = Path(path)
+    folder = path.parent if str(path.parent) else Path(".")
+    if not folder.is_dir():
+        raise WarpduelError(f"{path}: the output folder {folder} does not exist")
+    if path.is_dir():
+        raise WarpduelError(f"{path}: is a folder, not an output file")
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix, dir=str(folder))
+    os.close(fd)
+    try:
+        yield tmp
+        mask = os.umask(0)
+        os.umask(mask)
+        os.chmod(tmp, 0o666 & ~mask)
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
