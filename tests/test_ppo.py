@@ -210,3 +210,25 @@ def test_collector_requires_final_obs():
     c = Collector(NoFinal(), Policy(6, TOY_POLICY), seed=0)
     with pytest.raises(WarpduelError, match="final_obs"):
         c.collect(RolloutBuffer(2, 2, 6, 2, 4, "cpu"))
+
+
+def test_large_returns_do_not_starve_the_policy_gradient():
+    """Actor and critic gradients are clipped separately: scaling rewards (and stored values) by
+    10⁴ — competitive rewards in newtons — changes the critic's loss by 10⁸ but, with advantages
+    normalised, must leave the actor's update unchanged. One norm over both would shrink the
+    actor's gradient below Adam's eps."""
+    tr = toy_trainer(num_envs=16, ppo=dataclasses.replace(TOY_PPO, epochs=2, samples_per_iter=16 * 20))
+    tr.collector.collect(tr.buffer)
+    actors = []
+    for k in (1.0, 1e4):
+        pol = Policy(tr.env.obs_dim, TOY_POLICY)
+        pol.load_state_dict(tr.policy.state_dict())
+        buf = RolloutBuffer.cat([tr.buffer])
+        for name in ("rewards", "values", "final_values", "last_values"):
+            setattr(buf, name, getattr(buf, name) * k)
+        PPO(pol, tr.cfg, seed=1).update(buf)
+        actors.append({n: p.detach().clone() for n, p in pol.named_parameters() if not n.startswith("critic.")})
+    before = {n: p for n, p in tr.policy.named_parameters() if not n.startswith("critic.")}
+    assert any(not torch.equal(actors[0][n], before[n]) for n in before)  # the actor did move
+    for n in before:
+        torch.testing.assert_close(actors[1][n], actors[0][n], rtol=1e-3, atol=1e-5)

@@ -17,11 +17,11 @@ from warpduel.transfer import TransferConfig, transfer
 TINY = ("--set", "ppo.samples_per_iter=32", "--set", "ppo.minibatch_size=16", "--set", "ppo.epochs=1")
 
 
-def _decoder(tmp_path, sport):
+def _decoder(tmp_path, sport, action_std=0.1):
     """An imitation policy's decoder file, as pretrain writes it (untrained weights)."""
-    policy = Policy(3 * 266, PolicyConfig.for_sport(sport))
+    policy = Policy(3 * 266, PolicyConfig.for_sport(sport, action_std=action_std))
     path = tmp_path / f"{sport}_decoder.pt"
-    policy.save_decoder(path, meta={"sport": sport, "iteration": 0})
+    policy.save_decoder(path, meta={"sport": sport, "iteration": 0, "action_std": action_std})
     return path, policy
 
 
@@ -42,7 +42,7 @@ def test_transfer_smoke_and_frozen_decoder(sport, tmp_path):
 
 
 def test_e2e_schedule_trains_the_decoder(tmp_path):
-    path, imitation = _decoder(tmp_path, "boxing")
+    path, imitation = _decoder(tmp_path, "boxing", action_std=0.05)
     cfg = TransferConfig(sport="boxing", source=str(path), worlds=2, iterations=1, checkpoint_every=1,
                          shared_policy=True, schedule=TransferSchedule("e2e"),
                          ppo=PPOConfig(samples_per_iter=32, minibatch_size=16, epochs=1, lr=1e-3))
@@ -50,6 +50,9 @@ def test_e2e_schedule_trains_the_decoder(tmp_path):
     saved = torch.load(tmp_path / "run" / "checkpoints" / "player_shared.pt", weights_only=True)
     changed = [not torch.equal(saved["state_dict"][f"decoder.{k}"], v) for k, v in imitation.decoder.state_dict().items()]
     assert any(changed)
+    # The player explores with the noise its decoder was trained under.
+    assert saved["policy_config"]["action_std"] == 0.05
+    torch.testing.assert_close(saved["state_dict"]["log_std"].exp(), torch.full((51,), 0.05))
 
 
 def test_wrong_sport_and_missing_source_fail_before_writing(tmp_path):

@@ -145,7 +145,8 @@ def pretrain(cfg: PretrainConfig, run_dir: str | Path, *, device: str = "cpu", r
     def save_extra() -> None:
         if ctx.rank == 0:
             trainer.save(ckpt_dir / f"iter_{trainer.iteration:06d}.pt", config=config_to_dict(cfg))
-            policy.save_decoder(ckpt_dir / "decoder.pt", meta={"sport": cfg.sport, "iteration": trainer.iteration})
+            policy.save_decoder(ckpt_dir / "decoder.pt", meta={"sport": cfg.sport, "iteration": trainer.iteration,
+                                                                 "action_std": policy.cfg.action_std})
 
     try:
         metrics = run_iterations(

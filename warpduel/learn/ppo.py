@@ -79,6 +79,16 @@ class PPO:
     def _trainable(self) -> list[torch.Tensor]:
         return [p for p in self.policy.parameters() if p.requires_grad]
 
+    def _clip_groups(self) -> tuple[list[torch.Tensor], list[torch.Tensor]]:
+        """(actor, critic) trainable parameters, clipped separately: the critic is its own network,
+        and with competitive rewards in newtons its gradients are orders of magnitude larger, so a
+        single norm over both would scale the policy's gradient to almost nothing."""
+        actor, critic = [], []
+        for name, p in self.policy.named_parameters():
+            if p.requires_grad:
+                (critic if name.startswith("critic.") else actor).append(p)
+        return actor, critic
+
     def update(self, buf: RolloutBuffer, obs_moments: Moments | None = None) -> dict[str, float]:
         """PPO epochs on ``buf``, then merge ``obs_moments`` (this rank's) into the normaliser."""
         cfg, comm, policy = self.cfg, self.comm, self.policy
@@ -102,6 +112,7 @@ class PPO:
         device = data["adv"].device
         comm.assert_same(n_local, "samples per rank", device)
         params = self._trainable()
+        groups = self._clip_groups()
         sums = torch.zeros(6, device=device, dtype=torch.float64)  # device accumulators: no sync per step
         n_steps = 0
         policy.train()
@@ -128,11 +139,13 @@ class PPO:
                     kl = (torch.expm1(log_ratio) - log_ratio).mean()  # expm1: no float32 cancellation
                     clip_frac = ((ratio - 1).abs() > cfg.clip).float().mean()
                 kl = comm.all_reduce_gradients(params, extra=kl.reshape(1))[0]
-                grad_norm = (
-                    torch.nn.utils.clip_grad_norm_(params, cfg.max_grad_norm)
-                    if cfg.max_grad_norm is not None
-                    else torch.zeros((), device=device)
-                )
+                if cfg.max_grad_norm is not None:
+                    actor, critic = groups
+                    grad_norm = torch.nn.utils.clip_grad_norm_(actor, cfg.max_grad_norm)  # reported
+                    if critic:
+                        torch.nn.utils.clip_grad_norm_(critic, cfg.max_grad_norm)
+                else:
+                    grad_norm = torch.zeros((), device=device)
                 if cfg.adaptive_lr:
                     self._adapt_lr(float(kl))  # host sync, but only when the option is on
                 self.optimizer.step()
