@@ -55,7 +55,7 @@ case ${1:-} in
     done ;;
   pre-pair)
     timeout 150 $W bench --sport boxing --worlds 4096 --players 1 --json 2>&1 | tail -1 | tee "$OUT/bench_p1.jsonl"
-    train pretrain boxing pre_boxing "${PRE_MIN:-5}" --motion .data/boxing_cmu.npz --config $PRE > "$OUT/pb.txt" &
+    train pretrain boxing pre_boxing "${PRE_MIN:-5}" --motion "${BOX_MOTION:-.data/boxing_cmu_s04.npz}" --config $PRE > "$OUT/pb.txt" &
     train pretrain fencing pre_fencing "${PRE_MIN:-5}" --config $PRE > "$OUT/pf.txt" &
     wait; cat "$OUT/pb.txt" "$OUT/pf.txt"; rm -f "$OUT/pb.txt" "$OUT/pf.txt" ;;
   transfer-pair)
