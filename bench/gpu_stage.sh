@@ -2,10 +2,10 @@
 # Chained GPU training for the shipped policies; each stage fits one 10-minute device call and
 # resumes what the previous stage left in /tmp/runs (kept while the machine stays warm).
 #   bash bench/gpu_stage.sh first|second|third|pretrain-both      results → $OUT
-#   bash bench/gpu_stage.sh pre-pair | transfer-pair | bouts      both sports side by side on one GPU
+#   bash bench/gpu_stage.sh pre-pair | transfer-pair | solo-ratio | bouts     both sports side by side on one GPU
 # The *-pair stages train boxing and fencing as two processes at once: a run of 4096 worlds leaves
 # the GPU partly idle between kernel launches, so two runs share it well (samples/s of each run is
-# then lower than alone; the solo figure comes from `bench` at the start of pre-pair).
+# then lower than alone; `solo-ratio` measures one run alone against `bench` in the same call).
 # Minutes per training step come from PRE_MIN / TR_MIN (defaults below).
 set -uo pipefail
 OUT=${OUT:-/tmp/out}; R=${RUNS:-/tmp/runs}; mkdir -p "$OUT" "$R"
@@ -54,7 +54,6 @@ case ${1:-} in
       bouts $s random random 100 bouts_${s}_random
     done ;;
   pre-pair)
-    timeout 150 $W bench --sport boxing --worlds 4096 --players 1 --json 2>&1 | tail -1 | tee "$OUT/bench_p1.jsonl"
     train pretrain boxing pre_boxing "${PRE_MIN:-5}" --motion "${BOX_MOTION:-.data/boxing_cmu_s04.npz}" --config $PRE > "$OUT/pb.txt" &
     train pretrain fencing pre_fencing "${PRE_MIN:-5}" --config $PRE > "$OUT/pf.txt" &
     wait; cat "$OUT/pb.txt" "$OUT/pf.txt"; rm -f "$OUT/pb.txt" "$OUT/pf.txt" ;;
@@ -63,6 +62,9 @@ case ${1:-} in
     train transfer boxing tr_boxing "${TR_MIN:-5}" --from "$R/pre_boxing" --config $TR > "$OUT/tb.txt" &
     train transfer fencing tr_fencing "${TR_MIN:-5}" --from "$R/pre_fencing" --config $TR > "$OUT/tf.txt" &
     wait; cat "$OUT/tb.txt" "$OUT/tf.txt"; rm -f "$OUT/tb.txt" "$OUT/tf.txt" ;;
+  solo-ratio)  # raw Newton vs training samples/s in one call: bench, then pre_boxing alone for SOLO_MIN
+    timeout 150 $W bench --sport boxing --worlds 4096 --players 1 --json 2>&1 | tail -1 | tee "$OUT/bench_p1.jsonl"
+    train pretrain boxing pre_boxing "${SOLO_MIN:-1}" --config $PRE ;;
   bouts)
     for s in boxing fencing; do
       bouts $s "$R/tr_$s/checkpoints/player_red.pt" "$R/tr_$s/checkpoints/player_blue.pt" 100 bouts_$s &
@@ -72,5 +74,5 @@ case ${1:-} in
   pretrain-both)
     train pretrain boxing pre_boxing "${PRE_MIN:-3}" --motion .data/boxing_cmu.npz --config $PRE
     train pretrain fencing pre_fencing "${PRE_MIN2:-2.5}" --config $PRE ;;
-  *) echo "usage: $0 first|second|third|pretrain-both|pre-pair|transfer-pair|bouts"; exit 2 ;;
+  *) echo "usage: $0 first|second|third|pretrain-both|pre-pair|transfer-pair|solo-ratio|bouts"; exit 2 ;;
 esac
