@@ -6,7 +6,8 @@
 # The *-pair stages train boxing and fencing as two processes at once: a run of 4096 worlds leaves
 # the GPU partly idle between kernel launches, so two runs share it well (samples/s of each run is
 # then lower than alone; `solo-ratio` measures one run alone against `bench` in the same call).
-# Minutes per training step come from PRE_MIN / TR_MIN (defaults below).
+# Minutes per training step come from PRE_MIN / TR_MIN (defaults below); NO_LATEST=1 leaves the
+# resumable latest.pt on the device (fewer, smaller files back).
 set -uo pipefail
 OUT=${OUT:-/tmp/out}; R=${RUNS:-/tmp/runs}; mkdir -p "$OUT" "$R"
 W="python3 -P -m warpduel.cli"; DEV=${DEV:-cuda}  # DEV=cpu EXTRA="--worlds 4 ..." tries a stage on the CPU
@@ -18,7 +19,7 @@ bring_back() {  # run dir → $OUT/NAME.tar (config, metrics, summary, log, smal
   for f in "$src"/checkpoints/{decoder,player_red,player_blue,player_shared}.pt; do [ -f "$f" ] && cp "$f" "$tmp/$name/"; done
   python3 bench/run_summary.py "$src" --every ${EVERY:-10} "--keys=${KEYS:-}" 2>&1 | tee "$tmp/$name/summary.jsonl" | tail -4
   tar -C "$tmp" -cf "$OUT/$name.tar" "$name" && rm -f "$OUT/$name.log"
-  [ -f "$src/checkpoints/latest.pt" ] && split -b 15M -d "$src/checkpoints/latest.pt" "$OUT/$name.latest.pt.part"
+  [ -z "${NO_LATEST:-}" ] && [ -f "$src/checkpoints/latest.pt" ] && split -b 15M -d "$src/checkpoints/latest.pt" "$OUT/$name.latest.pt.part"
   rm -rf "$tmp"
 }
 
@@ -62,6 +63,8 @@ case ${1:-} in
     train transfer boxing tr_boxing "${TR_MIN:-5}" --from "$R/pre_boxing" --config $TR > "$OUT/tb.txt" &
     train transfer fencing tr_fencing "${TR_MIN:-5}" --from "$R/pre_fencing" --config $TR > "$OUT/tf.txt" &
     wait; cat "$OUT/tb.txt" "$OUT/tf.txt"; rm -f "$OUT/tb.txt" "$OUT/tf.txt" ;;
+  transfer-bouts)  # transfer-pair, then the bouts stage on its players
+    bash "$0" transfer-pair; bash "$0" bouts ;;
   solo-ratio)  # raw Newton vs training samples/s in one call: bench, then pre_boxing alone for SOLO_MIN
     timeout 150 $W bench --sport boxing --worlds 4096 --players 1 --json 2>&1 | tail -1 | tee "$OUT/bench_p1.jsonl"
     train pretrain boxing pre_boxing "${SOLO_MIN:-1}" --config $PRE ;;
@@ -74,5 +77,5 @@ case ${1:-} in
   pretrain-both)
     train pretrain boxing pre_boxing "${PRE_MIN:-3}" --motion .data/boxing_cmu.npz --config $PRE
     train pretrain fencing pre_fencing "${PRE_MIN2:-2.5}" --config $PRE ;;
-  *) echo "usage: $0 first|second|third|pretrain-both|pre-pair|transfer-pair|solo-ratio|bouts"; exit 2 ;;
+  *) echo "usage: $0 first|second|third|pretrain-both|pre-pair|transfer-pair|transfer-bouts|solo-ratio|bouts"; exit 2 ;;
 esac
