@@ -65,6 +65,8 @@ case ${1:-} in
     wait; cat "$OUT/tb.txt" "$OUT/tf.txt"; rm -f "$OUT/tb.txt" "$OUT/tf.txt" ;;
   transfer-bouts)  # transfer-pair, then the bouts stage on its players
     bash "$0" transfer-pair; bash "$0" bouts ;;
+  all-short)  # everything in one call when device time is short: pre-pair, transfer-pair, bouts
+    bash "$0" pre-pair; bash "$0" transfer-bouts ;;
   solo-ratio)  # raw Newton vs training samples/s in one call: bench, then pre_boxing alone for SOLO_MIN
     timeout 150 $W bench --sport boxing --worlds 4096 --players 1 --json 2>&1 | tail -1 | tee "$OUT/bench_p1.jsonl"
     train pretrain boxing pre_boxing "${SOLO_MIN:-1}" --config $PRE ;;
@@ -77,5 +79,5 @@ case ${1:-} in
   pretrain-both)
     train pretrain boxing pre_boxing "${PRE_MIN:-3}" --motion .data/boxing_cmu.npz --config $PRE
     train pretrain fencing pre_fencing "${PRE_MIN2:-2.5}" --config $PRE ;;
-  *) echo "usage: $0 first|second|third|pretrain-both|pre-pair|transfer-pair|transfer-bouts|solo-ratio|bouts"; exit 2 ;;
+  *) echo "usage: $0 first|second|third|pretrain-both|pre-pair|transfer-pair|transfer-bouts|all-short|solo-ratio|bouts"; exit 2 ;;
 esac
