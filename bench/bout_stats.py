@@ -24,6 +24,7 @@ def summarize(bouts: list[dict]) -> dict:
         "red_wins": sum(b["winner"] == "red" for b in bouts) / max(n, 1),
         "blue_wins": sum(b["winner"] == "blue" for b in bouts) / max(n, 1),
         "decisive_share": sum(b["winner"] in ("red", "blue") for b in bouts) / max(n, 1),
+        # share of bouts that ended for each reason; one bout can end for two (a fall on the last step)
         "ended_by": {k: v / n for k, v in sorted(reasons.items())},
         "mean_bout_s": minutes * 60.0 / max(n, 1),
         "damage_per_minute": damage / max(minutes, 1e-9),  # both players together
