@@ -6,6 +6,7 @@ the mean reward over the first 5 and all steps after reference-state starts, and
     python3 bench/open_loop_tracking.py --sport boxing --motion builtin:boxing
     python3 bench/open_loop_tracking.py --sport boxing --motion clips.npz --steps 20
     python3 bench/open_loop_tracking.py --sport fencing --noise 0.1   # with exploration noise
+    python3 bench/open_loop_tracking.py --sport boxing --lead 3       # targets 3 steps ahead
 """
 
 from __future__ import annotations
@@ -29,6 +30,8 @@ def main() -> None:
     ap.add_argument("--worlds", type=int, default=8)
     ap.add_argument("--steps", type=int, default=30)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--lead", type=int, default=1,
+                    help="track mode: PD targets = the reference this many control steps ahead")
     ap.add_argument("--noise", type=float, default=0.0,
                     help="std of Gaussian noise added to every action (a policy's exploration)")
     args = ap.parse_args()
@@ -51,7 +54,7 @@ def main() -> None:
             elif mode == "mean":
                 actions = pose.expand(args.worlds, -1)
             else:
-                ahead = wp.array(env._time.numpy() + dt, dtype=wp.float32, device="cpu")
+                ahead = wp.array(env._time.numpy() + args.lead * dt, dtype=wp.float32, device="cpu")
                 q, _ = env.library.joint_state(env._clip, ahead)
                 actions = torch.as_tensor(q.numpy()[:, 7:])
             if args.noise > 0:
@@ -66,7 +69,7 @@ def main() -> None:
             for j, (c, p) in enumerate(zip(child, parent)):
                 d = (omega(sim, c) - omega(sim, p)) - (omega(ref, c) - omega(ref, p))
                 e_vel[j] += (d ** 2).sum(1).mean() / args.steps
-        print(json.dumps({"mode": mode, "noise": args.noise, "reward_first5": round(float(np.mean(rewards[:5])), 4),
+        print(json.dumps({"mode": mode, "noise": args.noise, "lead": args.lead, "reward_first5": round(float(np.mean(rewards[:5])), 4),
                           "reward_all": round(float(np.mean(rewards)), 4), "e_vel": round(float(e_vel.mean()), 3),
                           "e_vel_by_joint": {j: round(float(v), 2) for j, v in
                                              sorted(zip(joints, e_vel), key=lambda x: -x[1])[:6]}}), flush=True)
