@@ -6,6 +6,9 @@
 # The *-pair stages train boxing and fencing as two processes at once: a run of 4096 worlds leaves
 # the GPU partly idle between kernel launches, so two runs share it well (samples/s of each run is
 # then lower than alone; `solo-ratio` measures one run alone against `bench` in the same call).
+# Boxing reads .data/boxing_cmu_s04.npz (git-ignored; carry it):  warpduel motion import \
+#   ../shared/mocap/cmu_boxing/bvh/13_17.bvh ../shared/mocap/cmu_boxing/bvh/13_18.bvh --mirror --smooth 0.04 \
+#   -o .data/boxing_cmu_s04.npz        (BOX_MOTION=FILE picks another)
 # Minutes per training step come from PRE_MIN / TR_MIN (defaults below); NO_LATEST=1 leaves the
 # resumable latest.pt on the device (fewer, smaller files back).
 set -uo pipefail
