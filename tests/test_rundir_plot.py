@@ -61,3 +61,17 @@ def test_plot_cli_and_errors(tmp_path):
     (run.path / "metrics.jsonl").write_text(json.dumps({"iteration": 0}) + "\nnot json\n")
     with pytest.raises(WarpduelError, match=":2: not a JSON line"):
         read_metrics(run.path)
+
+
+def test_learning_rate_gets_its_own_log_axis(tmp_path):
+    """lr (~1e-5) next to KL (~0.1) on one linear axis would be a flat line at zero."""
+    from warpduel.plot import build_figure
+
+    rows = [{"iteration": i, "approx_kl": 0.1 + 0.01 * i, "lr": 1e-5 * (i + 1)} for i in range(4)]
+    fig = build_figure(rows, str(tmp_path / "run"))
+    panel = next(ax for ax in fig.axes if ax.get_title() == "KL and learning rate")
+    twins = [ax for ax in fig.axes if ax is not panel and ax.bbox.bounds == panel.bbox.bounds]
+    assert len(twins) == 1 and twins[0].get_yscale() == "log"
+    assert [ln.get_label() for ln in panel.get_lines()] == ["approx_kl"]
+    assert [ln.get_label() for ln in twins[0].get_lines()] == ["lr"]
+    assert sorted(t.get_text() for t in panel.get_legend().get_texts()) == ["approx_kl", "lr"]

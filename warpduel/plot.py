@@ -16,13 +16,18 @@ PANELS = (
     ("reward terms", ("e_pose", "e_vel", "e_ee", "e_root", "e_com")),
     ("losses", ("policy_loss", "value_loss", "red/policy_loss", "blue/policy_loss", "red/value_loss",
                 "blue/value_loss")),
-    ("KL and learning rate", ("approx_kl", "lr", "red/approx_kl", "blue/approx_kl")),
+    ("KL and learning rate", ("approx_kl", "lr", "red/approx_kl", "blue/approx_kl", "red/lr", "blue/lr")),
     ("damage dealt per bout", ("damage_dealt_p0", "damage_dealt_p1")),
     ("touches per bout", ("touches_p0", "touches_p1")),
     ("bout outcomes", ("win_p0", "win_p1", "draw")),
     ("falls / stuck / out of arena", ("falls", "stuck", "out_of_arena")),
     ("decoder frozen (schedule)", ("red/decoder_frozen", "shared/decoder_frozen")),
 )
+
+
+def _on_log_axis(key: str) -> bool:
+    """Learning rates (~1e-5) drawn against KL (~0.1) on one linear axis are a flat line at 0."""
+    return key.split("/")[-1] == "lr"
 
 
 def plot_run(run_dir: str | Path, out: str | Path) -> Path:
@@ -36,7 +41,22 @@ def plot_run(run_dir: str | Path, out: str | Path) -> Path:
         raise WarpduelError(f"{out}: unknown plot extension {out.suffix!r}", hint="use .png, .pdf or .svg")
     if not out.parent.is_dir():
         raise WarpduelError(f"{out}: directory {out.parent} does not exist")
-    rows = read_metrics(run_dir)
+    fig = build_figure(read_metrics(run_dir), str(run_dir))
+    try:
+        with atomic_output(out, suffix=out.suffix) as tmp:
+            fig.savefig(tmp, dpi=110)
+    finally:
+        plt.close(fig)
+    return out
+
+
+def build_figure(rows: list[dict], run_dir: str):
+    """The learning-curve figure of a run's metric rows (one panel per logged quantity group)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
     x_key = "samples" if all("samples" in r for r in rows) else "iteration"
     x = [r[x_key] for r in rows]
     present = {k for r in rows for k in r}
@@ -50,22 +70,27 @@ def plot_run(run_dir: str | Path, out: str | Path) -> Path:
     nrows = (len(panels) + cols - 1) // cols
     fig, axes = plt.subplots(nrows, cols, figsize=(6 * cols, 3.2 * nrows), squeeze=False)
     for ax, (title, keys) in zip(axes.ravel(), panels):
-        for key in keys:
+        twin = None
+        for i, key in enumerate(keys):
             pts = [(xi, r[key]) for xi, r in zip(x, rows) if key in r and r[key] is not None]
-            if pts:
-                ax.plot(*zip(*pts), label=key, lw=1.2)
+            if not pts:
+                continue
+            target = ax
+            if _on_log_axis(key) and all(v > 0 for _, v in pts):
+                twin = twin or ax.twinx()
+                twin.set_yscale("log")
+                twin.set_ylabel(key, fontsize=8)
+                target = twin
+            target.plot(*zip(*pts), label=key, lw=1.2, color=f"C{i}", ls="--" if target is twin else "-")
         ax.set_title(title)
         ax.set_xlabel(x_key)
         ax.grid(alpha=0.3)
         if len(keys) > 1:
-            ax.legend(fontsize=7)
+            handles = ax.get_legend_handles_labels()
+            more = twin.get_legend_handles_labels() if twin is not None else ([], [])
+            ax.legend(handles[0] + more[0], handles[1] + more[1], fontsize=7)
     for ax in axes.ravel()[len(panels):]:
         ax.axis("off")
     fig.suptitle(f"{Path(run_dir).name}: {len(rows)} iterations")
     fig.tight_layout()
-    try:
-        with atomic_output(out, suffix=out.suffix) as tmp:
-            fig.savefig(tmp, dpi=110)
-    finally:
-        plt.close(fig)
-    return out
+    return fig
