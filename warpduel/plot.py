@@ -31,17 +31,18 @@ def _on_log_axis(key: str) -> bool:
 
 
 def plot_run(run_dir: str | Path, out: str | Path) -> Path:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     out = Path(out)
     if out.suffix.lower() not in (".png", ".pdf", ".svg"):
         raise WarpduelError(f"{out}: unknown plot extension {out.suffix!r}", hint="use .png, .pdf or .svg")
     if not out.parent.is_dir():
         raise WarpduelError(f"{out}: directory {out.parent} does not exist")
-    fig = build_figure(read_metrics(run_dir), str(run_dir))
+    return save_figure(build_figure(read_metrics(run_dir), str(run_dir)), out)
+
+
+def save_figure(fig, out: Path) -> Path:
+    """Write ``fig`` atomically (no half-written image on failure) and release it."""
+    import matplotlib.pyplot as plt
+
     try:
         with atomic_output(out, suffix=out.suffix) as tmp:
             fig.savefig(tmp, dpi=110)

@@ -13,7 +13,6 @@ from pathlib import Path
 
 import numpy as np
 
-from warpduel.atomic import atomic_output
 
 ELO_SCALE = 400.0 / np.log(10.0)
 
@@ -95,6 +94,8 @@ def plot_table(table: Table, elo, low, high, out: Path, title: str) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from warpduel.plot import save_figure
+
     n = len(table.names)
     games = np.maximum(table.games(), 1)
     rate = (table.wins + 0.5 * table.draws) / games
@@ -116,9 +117,4 @@ def plot_table(table: Table, elo, low, high, out: Path, title: str) -> Path:
     ax1.grid(alpha=0.3)
     fig.suptitle(title)
     fig.tight_layout()
-    try:
-        with atomic_output(out, suffix=out.suffix) as tmp:
-            fig.savefig(tmp, dpi=110)
-    finally:
-        plt.close(fig)
-    return out
+    return save_figure(fig, out)
