@@ -6,9 +6,11 @@
 # The *-pair stages train boxing and fencing as two processes at once: a run of 4096 worlds leaves
 # the GPU partly idle between kernel launches, so two runs share it well (samples/s of each run is
 # then lower than alone; `solo-ratio` measures one run alone against `bench` in the same call).
-# Boxing reads .data/boxing_cmu_s04.npz (git-ignored; carry it):  warpduel motion import \
-#   ../shared/mocap/cmu_boxing/bvh/13_17.bvh ../shared/mocap/cmu_boxing/bvh/13_18.bvh --mirror --smooth 0.04 \
-#   -o .data/boxing_cmu_s04.npz        (BOX_MOTION=FILE picks another)
+# Boxing trains on the built-in clips unless BOX_MOTION=FILE names a clip file (git-ignored; carry it), e.g.
+#   warpduel motion import ../shared/mocap/cmu_boxing/bvh/13_17.bvh ../shared/mocap/cmu_boxing/bvh/13_18.bvh \
+#   --mirror --smooth 0.04 -o .data/boxing_cmu_s04.npz
+# (3.5 H100-minutes on that CMU set stayed at reward 0.01-0.017, the clips' mean-pose level: every episode
+# ends at the 1 s low-reward termination, so start from the built-in clips, where the mean pose earns 0.47.)
 # Minutes per training step come from PRE_MIN / TR_MIN (defaults below); NO_LATEST=1 leaves the
 # resumable latest.pt on the device (fewer, smaller files back).
 set -uo pipefail
@@ -58,7 +60,7 @@ case ${1:-} in
       bouts $s random random 100 bouts_${s}_random
     done ;;
   pre-pair)
-    train pretrain boxing pre_boxing "${PRE_MIN:-5}" --motion "${BOX_MOTION:-.data/boxing_cmu_s04.npz}" --config $PRE > "$OUT/pb.txt" &
+    train pretrain boxing pre_boxing "${PRE_MIN:-5}" ${BOX_MOTION:+--motion "$BOX_MOTION"} --config $PRE > "$OUT/pb.txt" &
     train pretrain fencing pre_fencing "${PRE_MIN:-5}" --config $PRE > "$OUT/pf.txt" &
     wait; cat "$OUT/pb.txt" "$OUT/pf.txt"; rm -f "$OUT/pb.txt" "$OUT/pf.txt" ;;
   transfer-pair)

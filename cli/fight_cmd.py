@@ -108,6 +108,9 @@ def fight_command(
         table.add_row(str(b.world), b.winner, ", ".join(b.reasons) or "-", f"{b.end_s:.2f}", score(0), score(1),
                       times, falls)
     console.print(table)
+    for side, p in zip(("red", "blue"), players):
+        if p.note:
+            console.print(f"{side} {p.name}: {p.note}", style="dim")
     if bouts > 1:
         r = result.rates()
         console.print(f"red {players[0].name}: {r['red_rate']:.0%} wins, blue {players[1].name}: "

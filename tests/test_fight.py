@@ -114,6 +114,22 @@ def test_fencing_fight_cli(tmp_path, ckpts, capsys):
     _check_stage(usd)
 
 
+def test_shipped_fencing_players_fight_by_default(tmp_path, capsys, monkeypatch):
+    """What users run first: no --red/--blue picks the policies in assets/policies/."""
+    from warpduel.bout import imitation_player, policy_dir
+
+    monkeypatch.delenv("WARPDUEL_POLICY_DIR", raising=False)
+    shipped = sorted(p.name for p in policy_dir().glob("fencing_*.pt"))
+    assert shipped == ["fencing_blue.pt", "fencing_imitation.pt", "fencing_red.pt"]
+    usd = tmp_path / "bout.usda"
+    code, out, err = _cli(["fight", "--sport", "fencing", "--duration", DUR, "--device", "cpu", "--export", str(usd)],
+                          capsys)
+    assert code == 0, err
+    assert "fencing_red" in out and "fencing_blue" in out and "H100-minutes" in out  # names and provenance
+    _check_stage(usd)
+    assert imitation_player("fencing").policy.obs_dim == OBS_DIM["fencing"]
+
+
 def _tiny_decoder(path, sport: str):
     torch.manual_seed(7)
     cfg = PolicyConfig.for_sport(sport, expert_hidden=(8,))
@@ -301,6 +317,12 @@ def test_compact_policies_load_and_act_alike(tmp_path, ckpts):
     assert (ya - yb).abs().max() < 1e-2
     with pytest.raises(Exception):
         load_player(str(dst), "fencing")  # still a boxing player
+
+    from warpduel.ship import main as ship_main
+
+    assert ship_main([src, str(tmp_path / "noted.pt"), "--note", "2 GPU minutes"]) == 0
+    assert load_player(str(tmp_path / "noted.pt"), "boxing").note == "2 GPU minutes"
+    assert a.note is None
 
     dec = compact_checkpoint(_tiny_decoder(tmp_path / "decoder.pt", "boxing"), tmp_path / "boxing_imitation.pt")
     from warpduel.bout import imitation_player

@@ -70,6 +70,7 @@ class Player:
     name: str
     policy: torch.nn.Module | None = None
     path: str | None = None
+    note: str | None = None  # provenance written by ``warpduel.ship --note`` (how it was trained)
 
     @property
     def is_random(self) -> bool:
@@ -145,7 +146,8 @@ def load_player(spec: str, sport: str, name: str | None = None) -> Player:
     if policy.cfg.action_dim != ACTION_DIM:
         raise WarpduelError(f"{path}: action size {policy.cfg.action_dim}, expected {ACTION_DIM}")
     policy.eval()
-    return Player(name or path.stem, policy, str(path))
+    note = (ckpt.get("meta") or {}).get("note")
+    return Player(name or path.stem, policy, str(path), str(note) if note else None)
 
 
 @dataclass

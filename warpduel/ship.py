@@ -5,7 +5,8 @@ Network weights are stored as float16 (loading casts them back to float32; actio
 That halves the files every clone and every GPU call carries. Both formats are handled: player
 checkpoints from ``warpduel transfer`` and ``decoder.pt`` from ``warpduel pretrain``.
 
-    python3 -m warpduel.ship runs/transfer/checkpoints/player_red.pt assets/policies/boxing_red.pt
+    python3 -m warpduel.ship runs/transfer/checkpoints/player_red.pt assets/policies/boxing_red.pt \
+        --note "how it was trained (fight prints it)"
 """
 
 from __future__ import annotations
@@ -45,11 +46,17 @@ def compact_checkpoint(src: str | Path, dst: str | Path, meta: dict | None = Non
 
 
 def main(argv: list[str]) -> int:
-    if len(argv) != 2:
-        print(__doc__.strip().splitlines()[-1].strip())
-        return 2
+    import argparse
+
+    ap = argparse.ArgumentParser(prog="python3 -m warpduel.ship", description="float16 copy of a player or decoder "
+                                 "checkpoint for assets/policies/")
+    ap.add_argument("src", help="player_*.pt from `warpduel transfer` or decoder.pt from `warpduel pretrain`")
+    ap.add_argument("dst", help="where to write the copy, e.g. assets/policies/fencing_red.pt")
+    ap.add_argument("--note", default=None, help="provenance (training time, reward): `warpduel fight` prints it")
+    args = ap.parse_args(argv)
     try:
-        print(f"wrote {compact_checkpoint(argv[0], argv[1])}")
+        meta = {"note": args.note} if args.note else None
+        print(f"wrote {compact_checkpoint(args.src, args.dst, meta)}")
     except WarpduelError as e:
         print(f"warpduel error: {e}", file=sys.stderr)
         return 2

@@ -108,12 +108,16 @@ def write_preview(body_q: np.ndarray, link_names, path: Path, fps: float = 30.0,
     lims = ((lo[0] - pad, hi[0] + pad), (min(lo[1], 0.0) - pad, hi[1] + pad))
     if path.suffix.lower() == ".png":
         picks = key_frames(frames, events or [], panels)
-        fig, axes = plt.subplots(1, len(picks), figsize=(1.8 * len(picks), 2.6), squeeze=False)
+        # panel height from the scene's aspect: a 12 m piste in a square panel leaves the fencers tiny
+        aspect = (lims[1][1] - lims[1][0]) / (lims[0][1] - lims[0][0])
+        width = 1.8 if aspect > 0.6 else 2.6
+        fig, axes = plt.subplots(1, len(picks), figsize=(width * len(picks), width * min(aspect, 1.4) + 0.7),
+                                 squeeze=False)
         for ax, (f, label) in zip(axes[0], picks):
             _draw(ax, xy[f], edges, lims, f"t = {f / fps:.2f} s" + (f"\n{label}" if label else ""))
         fig.suptitle(title, fontsize=9)
         fig.tight_layout()
-        _save_atomic(path, lambda tmp: fig.savefig(tmp, dpi=100))
+        _save_atomic(path, lambda tmp: fig.savefig(tmp, dpi=100, bbox_inches="tight"))
         plt.close(fig)
         return path
 
