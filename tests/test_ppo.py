@@ -148,6 +148,45 @@ def test_update_options_and_frozen_decoder():
     assert tr.policy.obs_norm.count.min() == 2 * 16 * 20  # two iterations of inputs merged
 
 
+def test_reported_kl_is_the_exact_gaussian_kl():
+    """approx_kl is KL(old‖new) of the action Gaussians, so tail samples cannot blow it up."""
+    from warpduel.learn.ppo import gaussian_kl
+
+    g = torch.Generator().manual_seed(3)
+    mp, mq = torch.randn(5, 4, generator=g), torch.randn(5, 4, generator=g)
+    sp, sq = 0.3 * torch.randn(4, generator=g), 0.3 * torch.randn(4, generator=g)
+    ref = torch.distributions.kl_divergence(torch.distributions.Normal(mp, sp.exp()),
+                                            torch.distributions.Normal(mq, sq.exp())).sum(-1)
+    torch.testing.assert_close(gaussian_kl(mp, sp, mq, sq), ref)
+    assert torch.equal(gaussian_kl(mp, sp, mp, sp), torch.zeros(5))
+
+    # Two epochs of one minibatch each: epoch 1 sees the collecting policy (KL 0), epoch 2 the
+    # policy after one Adam step. One stored action sits 60 σ out in the tail of its Gaussian.
+    cfg = dataclasses.replace(TOY_PPO, epochs=2, minibatch_size=16 * 20, samples_per_iter=16 * 20)
+    tr = toy_trainer(num_envs=16, ppo=cfg)
+    buf, pol = tr.buffer, tr.policy
+    tr.collector.collect(buf)
+    ev = pol.evaluate(buf.flat(buf.obs), buf.flat(buf.omega_prev), buf.flat(buf.actions))
+    torch.testing.assert_close(ev.mean, buf.flat(buf.means))  # the μ each action was drawn around
+    buf.actions[0, 0] = buf.means[0, 0] + 60 * pol.log_std.exp().detach()
+    buf.log_probs[0, 0] = pol._log_prob(buf.actions[0, 0], buf.means[0, 0]).detach()
+    seen, evaluate = [], pol.evaluate
+    pol.evaluate = lambda *a: seen.append((a[2], evaluate(*a))) or seen[-1][1]
+    m = tr.ppo.update(buf)
+    assert len(seen) == 2
+    ls, key = pol.log_std.detach(), buf.flat(buf.actions)[:, 0]
+    order = torch.argsort(key)
+    exact, r = [], None
+    for actions, out in seen:  # minibatches are shuffled: find each row's buffer index
+        idx = order[torch.searchsorted(key[order], actions[:, 0].contiguous())]
+        exact.append(float(gaussian_kl(buf.flat(buf.means)[idx], ls, out.mean.detach(), ls).mean()))
+        r = out.log_prob.detach() - buf.flat(buf.log_probs)[idx]
+    assert exact[0] == 0.0 and exact[1] > 0
+    assert m["approx_kl"] == pytest.approx(sum(exact) / 2, rel=1e-5)
+    k3 = float((torch.expm1(r) - r).mean())
+    assert k3 > 3 * exact[1]  # the sampled estimate, inflated by the one tail sample
+
+
 @pytest.mark.parametrize("target_kl, goes", [(1e-7, "down"), (1.0, "up")])
 def test_kl_adaptive_lr(target_kl, goes):
     cfg = dataclasses.replace(TOY_PPO, epochs=3, adaptive_lr=True, target_kl=target_kl, samples_per_iter=16 * 20)

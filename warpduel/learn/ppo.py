@@ -26,6 +26,13 @@ from warpduel.learn.normalizer import Moments
 from warpduel.learn.rollout import Collector, RolloutBuffer, VecEnv, compute_gae, summarize
 
 
+
+def gaussian_kl(mean_p: torch.Tensor, log_std_p: torch.Tensor, mean_q: torch.Tensor,
+                log_std_q: torch.Tensor) -> torch.Tensor:
+    """KL(p‖q) of diagonal Gaussians, summed over the last axis (one value per sample)."""
+    var_p, var_q = torch.exp(2 * log_std_p), torch.exp(2 * log_std_q)
+    return (log_std_q - log_std_p + (var_p + (mean_p - mean_q) ** 2) / (2 * var_q) - 0.5).sum(-1)
+
 class PPO:
     """The learner. ``emulate_ranks = W`` makes one process reproduce W DD-PPO ranks exactly when
     given their buffers concatenated along the env axis (each minibatch is the union of the W ranks'
@@ -103,6 +110,7 @@ class PPO:
             "obs": buf.flat(buf.obs),
             "omega_prev": buf.flat(buf.omega_prev),
             "actions": buf.flat(buf.actions),
+            "means": buf.flat(buf.means),
             "log_probs": buf.flat(buf.log_probs),
             "values": buf.flat(buf.values),
             "adv": buf.flat(adv),
@@ -115,6 +123,7 @@ class PPO:
         groups = self._clip_groups()
         sums = torch.zeros(6, device=device, dtype=torch.float64)  # device accumulators: no sync per step
         n_steps = 0
+        old_log_std = policy.log_std.detach().clone()  # the σ the buffer's actions were drawn with
         policy.train()
         for _ in range(cfg.epochs):
             for idx in self._minibatches(n_local, device):
@@ -135,8 +144,10 @@ class PPO:
                 self.optimizer.zero_grad(set_to_none=True)
                 loss.backward()
                 with torch.no_grad():
-                    # k3 estimator of KL(old‖new), unbiased and ≥ 0 (Schulman's note).
-                    kl = (torch.expm1(log_ratio) - log_ratio).mean()  # expm1: no float32 cancellation
+                    # Exact KL(old‖new) of the two Gaussians, not a sampled estimate: the k3
+                    # estimate e^r − 1 − r is heavy-tailed (GPU boxing runs reported 4e5 from a few
+                    # tail samples), and its spikes threw the adaptive lr to its floor.
+                    kl = gaussian_kl(mb["means"], old_log_std, out.mean, policy.log_std).mean()
                     clip_frac = ((ratio - 1).abs() > cfg.clip).float().mean()
                 kl = comm.all_reduce_gradients(params, extra=kl.reshape(1))[0]
                 if cfg.max_grad_norm is not None:

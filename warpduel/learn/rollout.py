@@ -47,7 +47,7 @@ class VecEnv(Protocol):
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor, dict[str, Any]]: ...
 
 
-_FIELDS = ("obs", "omega_prev", "actions", "log_probs", "values", "rewards", "terminated", "truncated", "final_values")
+_FIELDS = ("obs", "omega_prev", "actions", "means", "log_probs", "values", "rewards", "terminated", "truncated", "final_values")
 
 
 class RolloutBuffer:
@@ -64,6 +64,7 @@ class RolloutBuffer:
         self.obs = torch.zeros(T, E, obs_dim, **f)
         self.omega_prev = torch.zeros(T, E, num_experts, **f)
         self.actions = torch.zeros(T, E, action_dim, **f)
+        self.means = torch.zeros(T, E, action_dim, **f)  # μ the action was drawn around: exact KL in PPO
         self.log_probs = torch.zeros(T, E, **f)
         self.values = torch.zeros(T, E, **f)
         self.rewards = torch.zeros(T, E, **f)
@@ -201,6 +202,7 @@ class Collector:
         buf.obs[t].copy_(obs)
         buf.omega_prev[t].copy_(self.omega)
         buf.actions[t].copy_(out.actions)
+        buf.means[t].copy_(out.mean)
         buf.log_probs[t].copy_(out.log_prob)
         buf.values[t].copy_(out.value)
         self.moments = self.moments.merge(Moments.of_batch(obs))
