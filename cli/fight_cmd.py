@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Optional
 
@@ -25,6 +26,21 @@ def _resolve_player(spec: Optional[str], sport: str, side: str):
                                 hint="pass --red/--blue checkpoints from `warpduel transfer`, or `random`")
         spec = str(path)
     return load_player(spec, sport)
+
+
+@contextmanager
+def _bout_progress(label: str, duration: float, enabled: bool = True):
+    """A progress bar over the bout's simulated seconds (on stderr: stdout keeps the results);
+    yields the ``on_step`` callback for ``run_bouts``. Bouts that all end early stop it short."""
+    if not enabled:
+        yield None
+        return
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
+    with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed:.1f} / {task.total:g} s"),
+                  TimeElapsedColumn(), TimeRemainingColumn(), console=Console(stderr=True), transient=True) as bar:
+        task = bar.add_task(label, total=duration)
+        yield lambda seconds: bar.update(task, completed=min(seconds, duration))
 
 
 def _device(device: Optional[str]) -> str:
@@ -72,13 +88,9 @@ def fight_command(
         players[0].name, players[1].name = f"{players[0].name} (red)", f"{players[1].name} (blue)"
     device = _device(device)
 
-    if as_json:
+    with _bout_progress(f"{sport}: {bouts} bout(s)", duration, enabled=not as_json) as on_step:
         result = run_bouts(sport, players, [(0, 1)] * bouts, duration=duration, seed=seed, device=device,
-                           record=export is not None or preview is not None)
-    else:
-        with console.status(f"{sport}: {bouts} bout(s) of {duration:g} s…", spinner="dots"):
-            result = run_bouts(sport, players, [(0, 1)] * bouts, duration=duration, seed=seed, device=device,
-                               record=export is not None or preview is not None)
+                           record=export is not None or preview is not None, on_step=on_step)
     if export is not None:
         from warpduel.export.usd_bout import write_bout_usd
 
@@ -163,8 +175,8 @@ def eval_command(
         raise WarpduelError("eval needs at least one checkpoint")
     device = _device(device)
     pairs, pairing = round_robin_pairs(len(players), bouts)
-    with console.status(f"{len(pairs)} bouts…", spinner="dots") if not as_json else _Null():
-        run = run_bouts(sport, players, pairs, duration=duration, seed=seed, device=device)
+    with _bout_progress(f"{len(pairs)} bouts", duration, enabled=not as_json) as on_step:
+        run = run_bouts(sport, players, pairs, duration=duration, seed=seed, device=device, on_step=on_step)
     names = [p.name for p in players]
     table = tournament_table(names, run, pairs, pairing)
     elo, low, high = elo_with_intervals(table, seed=seed)
@@ -190,11 +202,3 @@ def eval_command(
     console.print(r)
     if output is not None:
         console.print(f"wrote {output}")
-
-
-class _Null:
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        return False

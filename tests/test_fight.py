@@ -81,7 +81,10 @@ def _check_stage(path, body_q=None, players=2):
 def test_boxing_bout_usd_and_determinism(tmp_path, ckpts, capsys):
     red = load_player(ckpts["boxing"][0], "boxing")
     blue = load_player("random", "boxing")
-    run = run_bouts("boxing", [red, blue], [(0, 1), (0, 1)], duration=0.2, seed=0, record=True)
+    seconds = []  # the progress callback: simulated time after every control step
+    run = run_bouts("boxing", [red, blue], [(0, 1), (0, 1)], duration=0.2, seed=0, record=True,
+                    on_step=seconds.append)
+    assert np.all(np.diff(seconds) > 0) and seconds[-1] == pytest.approx(max(b.end_s for b in run.bouts))
     assert len(run.bouts) == 2 and all(b.winner in ("red", "blue", "draw", "none") for b in run.bouts)
     lib = write_bout_usd(bout_recording(run), tmp_path / "lib.usda")
     _check_stage(lib, run.recording.body_q)

@@ -17,6 +17,7 @@ import dataclasses
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 import torch
@@ -211,8 +212,10 @@ def competition_config(sport: str, duration: float):
 
 
 def run_bouts(sport: str, players: list[Player], pairs: list[tuple[int, int]], *, duration: float | None = None,
-              seed: int = 0, device: str = "cpu", record: bool = False, env=None) -> RunResult:
-    """Play ``len(pairs)`` bouts in parallel worlds; see the module docstring."""
+              seed: int = 0, device: str = "cpu", record: bool = False, env=None,
+              on_step: Callable[[float], None] | None = None) -> RunResult:
+    """Play ``len(pairs)`` bouts in parallel worlds; see the module docstring. ``on_step(seconds)``
+    is called after every control step with the simulated time (progress bars)."""
     from warpduel.envs.factory import make_competition_env
 
     check_sport(sport)
@@ -240,12 +243,12 @@ def run_bouts(sport: str, players: list[Player], pairs: list[tuple[int, int]], *
 
     env.auto_reset = False  # keep each finished bout's last state (see the frame recording below)
     try:
-        return _play(env, sport, players, pairs, groups, duration, seed, record, dev, gen, max_steps)
+        return _play(env, sport, players, pairs, groups, duration, seed, record, dev, gen, max_steps, on_step)
     finally:
         env.auto_reset = True
 
 
-def _play(env, sport, players, pairs, groups, duration, seed, record, dev, gen, max_steps) -> RunResult:
+def _play(env, sport, players, pairs, groups, duration, seed, record, dev, gen, max_steps, on_step) -> RunResult:
     E = len(pairs)
     world = env.world
     obs = env.reset()
@@ -305,6 +308,8 @@ def _play(env, sport, players, pairs, groups, duration, seed, record, dev, gen, 
         for g in groups:
             if g[0] is not None:
                 g[3] = g[0].reset_state(g[3], fin_t[g[2]])
+        if on_step is not None:
+            on_step(t * dt)
         if done.all():
             break
     end_step[~done] = max_steps
