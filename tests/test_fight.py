@@ -105,6 +105,12 @@ def test_boxing_bout_usd_and_determinism(tmp_path, ckpts, capsys):
     assert code == 0, err
     assert "winner" in out
     assert b.read_bytes() != a.read_bytes()
+    # one bout runs on MuJoCo's C library (sim.cpu_solver): deterministic as well
+    b2 = tmp_path / "b2.usda"
+    code, out, err = _cli(["fight", "--sport", "boxing", "--red", ckpts["boxing"][0], "--blue", "random",
+                           "--duration", DUR, "--seed", "1", "--device", "cpu", "--export", str(b2)], capsys)
+    assert code == 0, err
+    assert b2.read_bytes() == b.read_bytes()
 
 
 def test_fencing_fight_cli(tmp_path, ckpts, capsys):

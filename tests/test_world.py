@@ -170,3 +170,24 @@ def test_fall_flag_set_only_for_the_fallen_player(boxing_world):
         world.step(np.zeros(world.actions.shape, np.float32))
     fallen = world.fallen.numpy().reshape(world.worlds, world.players)
     assert fallen.tolist() == [[0, 0], [0, 1]]
+
+
+def test_mujoco_c_solver_matches_mujoco_warp_for_one_world():
+    """sim.cpu_solver = "mujoco-c" (one CPU bout) simulates what MuJoCo-Warp does: same strike."""
+    import dataclasses
+
+    from warpduel.config import SimConfig
+    from warpduel.errors import WarpduelError
+
+    sport = dataclasses.replace(BOXING, start_distance=PUNCH_DISTANCE)
+    worlds = {s: DuelWorld(WorldConfig(sport=sport, worlds=1, players=2, seed=1, sim=SimConfig(cpu_solver=s)),
+                           device="cpu") for s in ("mujoco-warp", "mujoco-c")}
+    peaks = {s: _strike(w, "l", lateral_offset=0.21, steps=20) for s, w in worlds.items()}
+    assert peaks["mujoco-c"][0, 0] > 1.0 and peaks["mujoco-c"][0, 1] == 0.0
+    np.testing.assert_allclose(peaks["mujoco-c"], peaks["mujoco-warp"], rtol=1e-3)
+    np.testing.assert_allclose(worlds["mujoco-c"].state_0.body_q.numpy(),
+                               worlds["mujoco-warp"].state_0.body_q.numpy(), atol=1e-3)
+    with pytest.raises(WarpduelError, match="one world"):
+        DuelWorld(WorldConfig(sport=sport, worlds=2, players=2, sim=SimConfig(cpu_solver="mujoco-c")), device="cpu")
+    with pytest.raises(WarpduelError, match="cpu_solver"):
+        SimConfig(cpu_solver="bullet").validate()

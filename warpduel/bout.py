@@ -211,6 +211,12 @@ def competition_config(sport: str, duration: float):
     return FencingConfig(bout_s=duration)
 
 
+def wp_is_cuda(device: str) -> bool:
+    import warp as wp
+
+    return wp.get_device(device).is_cuda
+
+
 def run_bouts(sport: str, players: list[Player], pairs: list[tuple[int, int]], *, duration: float | None = None,
               seed: int = 0, device: str = "cpu", record: bool = False, env=None,
               on_step: Callable[[float], None] | None = None) -> RunResult:
@@ -225,7 +231,12 @@ def run_bouts(sport: str, players: list[Player], pairs: list[tuple[int, int]], *
     E = len(pairs)
     torch.manual_seed(seed)
     if env is None:
-        env = make_competition_env(sport, E, device=device, seed=seed, config=competition_config(sport, duration))
+        from warpduel.config import SimConfig
+
+        # One bout on the CPU (what `fight` runs first): MuJoCo's C library, ~8x MuJoCo-Warp's CPU kernels
+        sim = SimConfig(cpu_solver="mujoco-c") if E == 1 and not wp_is_cuda(device) else None
+        env = make_competition_env(sport, E, device=device, seed=seed, config=competition_config(sport, duration),
+                                   sim=sim)
     dev = torch.device(device)
     max_steps = env.steps_of(duration) + 2  # the env truncates at duration; a margin for safety
     gen = torch.Generator(device=dev)

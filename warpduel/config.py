@@ -23,6 +23,9 @@ def asset_path(name: str) -> Path:
     return Path(str(resources.files("warpduel.assets.usd").joinpath(name)))
 
 
+CPU_SOLVERS = ("mujoco-warp", "mujoco-c")
+
+
 @dataclass(frozen=True)
 class SimConfig:
     """Physics stepping (SPEC: 480 Hz physics, 30 Hz control)."""
@@ -39,6 +42,10 @@ class SimConfig:
     # max over the control step, so that a short impact between two control steps is not missed.
     contact_sample_every: int = 1
     action_range: float = 3.0  # rad, around the rest pose
+    # "mujoco-c": MuJoCo's C library instead of MuJoCo-Warp's CPU kernels, ~8x faster for one
+    # world on the CPU (same algorithm: strike forces agree to 1e-5). Newton runs it for
+    # single-world models only, so it is an option for one CPU bout, not for training.
+    cpu_solver: str = "mujoco-warp"
 
     @property
     def substeps(self) -> int:
@@ -63,6 +70,8 @@ class SimConfig:
             raise WarpduelError("sim.contact_sample_every must be at least 1")
         if self.action_range <= 0:
             raise WarpduelError("sim.action_range must be positive")
+        if self.cpu_solver not in CPU_SOLVERS:
+            raise WarpduelError(f"sim.cpu_solver must be one of {', '.join(CPU_SOLVERS)}, got {self.cpu_solver!r}")
 
 
 @dataclass(frozen=True)

@@ -80,6 +80,9 @@ class DuelWorld:
         self.sport: SportConfig = config.sport
         self.sim: SimConfig = config.sim
         self.device = wp.get_device(device)
+        if config.sim.cpu_solver == "mujoco-c" and (self.device.is_cuda or config.worlds != 1):
+            raise WarpduelError(f'sim.cpu_solver = "mujoco-c" runs one world on the CPU only '
+                                f"(got {config.worlds} worlds on {self.device})")
         self.worlds = config.worlds
         self.players = config.players
         self.rng = np.random.default_rng(config.seed)
@@ -169,8 +172,10 @@ class DuelWorld:
 
     def _build_solver(self, newton) -> None:
         sim = self.sim
+        mujoco_c = sim.cpu_solver == "mujoco-c"
         self.solver = newton.solvers.SolverMuJoCo(
             self.model,
+            use_mujoco_cpu=mujoco_c,
             use_mujoco_contacts=sim.use_mujoco_contacts,
             njmax=sim.njmax,
             nconmax=sim.nconmax,
