@@ -211,12 +211,6 @@ def competition_config(sport: str, duration: float):
     return FencingConfig(bout_s=duration)
 
 
-def wp_is_cuda(device: str) -> bool:
-    import warp as wp
-
-    return wp.get_device(device).is_cuda
-
-
 def run_bouts(sport: str, players: list[Player], pairs: list[tuple[int, int]], *, duration: float | None = None,
               seed: int = 0, device: str = "cpu", record: bool = False, env=None,
               on_step: Callable[[float], None] | None = None) -> RunResult:
@@ -230,14 +224,14 @@ def run_bouts(sport: str, players: list[Player], pairs: list[tuple[int, int]], *
         raise WarpduelError("no bouts to run")
     E = len(pairs)
     torch.manual_seed(seed)
+    dev = torch.device(device)
     if env is None:
         from warpduel.config import SimConfig
 
         # One bout on the CPU (what `fight` runs first): MuJoCo's C library, ~8x MuJoCo-Warp's CPU kernels
-        sim = SimConfig(cpu_solver="mujoco-c") if E == 1 and not wp_is_cuda(device) else None
+        sim = SimConfig(cpu_solver="mujoco-c") if E == 1 and dev.type == "cpu" else None
         env = make_competition_env(sport, E, device=device, seed=seed, config=competition_config(sport, duration),
                                    sim=sim)
-    dev = torch.device(device)
     max_steps = env.steps_of(duration) + 2  # the env truncates at duration; a margin for safety
     gen = torch.Generator(device=dev)
     gen.manual_seed(int(seed) * 7919 + 17)

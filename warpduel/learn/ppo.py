@@ -26,12 +26,12 @@ from warpduel.learn.normalizer import Moments
 from warpduel.learn.rollout import Collector, RolloutBuffer, VecEnv, compute_gae, summarize
 
 
-
 def gaussian_kl(mean_p: torch.Tensor, log_std_p: torch.Tensor, mean_q: torch.Tensor,
                 log_std_q: torch.Tensor) -> torch.Tensor:
     """KL(p‖q) of diagonal Gaussians, summed over the last axis (one value per sample)."""
     var_p, var_q = torch.exp(2 * log_std_p), torch.exp(2 * log_std_q)
     return (log_std_q - log_std_p + (var_p + (mean_p - mean_q) ** 2) / (2 * var_q) - 0.5).sum(-1)
+
 
 class PPO:
     """The learner. ``emulate_ranks = W`` makes one process reproduce W DD-PPO ranks exactly when
