@@ -89,7 +89,7 @@ def bench(
     steps: int = typer.Option(0, help="Timed control steps per measurement (default: 200 on GPU, 5 on CPU)."),
     character: Optional[Path] = typer.Option(
         None, help="A character USD of your own (same conventions as assets/usd/boxer.usda)."),
-    config: Optional[Path] = typer.Option(None, help="TOML file with [sim] / [sport] overrides."),
+    config: Optional[Path] = typer.Option(None, help="TOML file with \\[sim] / \\[sport] overrides."),
     set_: list[str] = typer.Option([], "--set", help="Override one setting, e.g. --set sim.use_mujoco_contacts=false."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object per row instead of a table."),
 ) -> None:
@@ -164,7 +164,7 @@ def pretrain(
     run_dir: Path = typer.Option(Path("runs/pretrain"), help="Run directory (config, metrics, checkpoints)."),
     resume: bool = typer.Option(False, help="Continue the run in --run-dir from its latest checkpoint."),
     seed: int = typer.Option(0, help="Seed for worlds, policy and PPO (ranks use seed + rank)."),
-    config: Optional[Path] = typer.Option(None, help="TOML file with overrides ([sim], [ppo], [policy], [imitation])."),
+    config: Optional[Path] = typer.Option(None, help="TOML file with overrides (\\[sim], \\[ppo], \\[policy], \\[imitation])."),
     time_limit: Optional[float] = typer.Option(None, "--time-limit", help=_TIME_LIMIT_HELP),
     set_: list[str] = typer.Option([], "--set", help="Override one setting, e.g. --set ppo.lr=1e-4."),
 ) -> None:
@@ -209,7 +209,7 @@ def transfer(
     alternate_every: int = typer.Option(50, help="Alternating: then switch e2e/enc-only every this many iterations."),
     shared_policy: bool = typer.Option(False, help="One policy for both players instead of one each."),
     seed: int = typer.Option(0, help="Seed for worlds, policies and PPO."),
-    config: Optional[Path] = typer.Option(None, help="TOML file with overrides ([sim], [ppo], [schedule])."),
+    config: Optional[Path] = typer.Option(None, help="TOML file with overrides (\\[sim], \\[ppo], \\[schedule])."),
     time_limit: Optional[float] = typer.Option(None, "--time-limit", help=_TIME_LIMIT_HELP),
     set_: list[str] = typer.Option([], "--set", help="Override one setting, e.g. --set ppo.lr=1e-4."),
 ) -> None:

@@ -83,3 +83,9 @@ def test_cli_version_and_help():
     assert res.returncode == 0 and res.stdout.startswith("warpduel ")
     res = _cli("bench", "--help")
     assert res.returncode == 0 and "ratio" in res.stdout
+
+
+def test_help_shows_toml_section_names():
+    # rich reads "[ppo]" as markup and would print "(, , )" unless the help escapes it
+    res = _cli("pretrain", "--help")
+    assert res.returncode == 0 and "[ppo]" in res.stdout and "[imitation]" in res.stdout
