@@ -164,7 +164,7 @@ def pretrain(
     run_dir: Path = typer.Option(Path("runs/pretrain"), help="Run directory (config, metrics, checkpoints)."),
     resume: bool = typer.Option(False, help="Continue the run in --run-dir from its latest checkpoint."),
     seed: int = typer.Option(0, help="Seed for worlds, policy and PPO (ranks use seed + rank)."),
-    config: Optional[Path] = typer.Option(None, help="TOML file with overrides (\\[sim], \\[ppo], \\[policy], \\[imitation])."),
+    config: Optional[Path] = typer.Option(None, help="TOML file with overrides (\\[sim], \\[ppo], \\[policy], \\[imitation], \\[warm_start])."),
     time_limit: Optional[float] = typer.Option(None, "--time-limit", help=_TIME_LIMIT_HELP),
     set_: list[str] = typer.Option([], "--set", help="Override one setting, e.g. --set ppo.lr=1e-4."),
 ) -> None:
@@ -187,10 +187,13 @@ def pretrain(
     _limit_cpu_threads(device)
     result = _train_with_progress(
         "pretrain", cfg.iterations, run_dir,
-        lambda m: f"{m['samples_per_s']:,.0f} samples/s  reward {m['mean_reward']:.3f}  "
-                  f"ep len {m.get('episode_length', float('nan')):.0f}",
+        lambda m: (f"warm start {m['round']}/{cfg.warm_start.iterations}  reward {m['reward_mean']:.3f}  "
+                   f"action error {m['bc_loss']:.4f} rad²" if "round" in m else
+                   f"{m['samples_per_s']:,.0f} samples/s  reward {m['mean_reward']:.3f}  "
+                   f"ep len {m.get('episode_length', float('nan')):.0f}"),
         lambda show: run_pretrain(cfg, run_dir, device=device, resume=resume, on_iteration=show,
-                                  time_limit_s=limit_s))
+                                  time_limit_s=limit_s,
+                                  on_warm_start=lambda i, row: show(0, {"round": i, **row})))
     console.print(f"done: {result.iterations} iterations in {result.run_dir} "
                   f"(decoder: {result.run_dir}/checkpoints/decoder.pt)")
 

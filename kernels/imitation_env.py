@@ -14,6 +14,12 @@ def advance_clock(time: wp.array[wp.float32], steps: wp.array[wp.int32], dt: flo
 
 
 @wp.kernel
+def time_ahead(time: wp.array[wp.float32], lead: float, out: wp.array[wp.float32]):
+    i = wp.tid()
+    out[i] = time[i] + lead
+
+
+@wp.kernel
 def episode_flags(
     reward: wp.array[wp.float32],
     body_state: wp.array2d[wp.float32],

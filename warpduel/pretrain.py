@@ -21,6 +21,7 @@ from warpduel.errors import WarpduelError
 from warpduel.learn.config import PPOConfig
 from warpduel.learn.loop import latest_checkpoint, run_iterations, start_or_resume
 from warpduel.learn.rundir import RunDir, config_to_dict
+from warpduel.learn.warm_start import WarmStartConfig, tracking_warm_start
 from warpduel.policy import Policy, PolicyConfig
 
 
@@ -37,6 +38,7 @@ class PretrainConfig:
     sim: SimConfig = field(default_factory=SimConfig)
     imitation: ImitationConfig = field(default_factory=ImitationConfig)
     ppo: PPOConfig = field(default_factory=PPOConfig)
+    warm_start: WarmStartConfig = field(default_factory=WarmStartConfig)  # off by default (SPEC: PPO only)
     policy: PolicyConfig | None = None  # None: PolicyConfig.for_sport(sport)
 
     def resolved(self) -> PretrainConfig:
@@ -50,6 +52,7 @@ class PretrainConfig:
             raise WarpduelError("worlds and checkpoint_every must be positive, iterations non-negative")
         self.sim.validate()
         self.ppo.validate()
+        self.warm_start.validate()
 
 
 def config_from_toml(path: Path, base: PretrainConfig = PretrainConfig()) -> PretrainConfig:
@@ -103,7 +106,8 @@ class PretrainResult:
 
 def pretrain(cfg: PretrainConfig, run_dir: str | Path, *, device: str = "cpu", resume: bool = False,
              on_iteration: Callable[[int, dict], None] | None = None,
-             time_limit_s: float | None = None) -> PretrainResult:
+             time_limit_s: float | None = None,
+             on_warm_start: Callable[[int, dict], None] | None = None) -> PretrainResult:
     from warpduel.learn.distributed import Communicator, init_distributed, rank_seed, seed_everything
     from warpduel.learn.ppo import Trainer
 
@@ -129,6 +133,15 @@ def pretrain(cfg: PretrainConfig, run_dir: str | Path, *, device: str = "cpu", r
     policy = Policy(env.obs_dim, policy_cfg).to(env.device)
     if cfg.init_mean_pose:
         policy.decoder.init_output_bias(mean_pose(clips))  # a resumed run then loads its own weights
+    if not resume and cfg.warm_start.iterations > 0:
+        rows = tracking_warm_start(policy, env, cfg.warm_start, gamma=cfg.ppo.gamma, lam=cfg.ppo.lam,
+                                   seed=rank_seed(cfg.seed, ctx.rank), comm=comm,
+                                   on_iteration=on_warm_start if ctx.rank == 0 else None)
+        if run is not None:
+            import json
+
+            (run_path / "warm_start.jsonl").write_text("".join(json.dumps({"round": i + 1, **r}) + "\n"
+                                                               for i, r in enumerate(rows)))
     trainer = Trainer(env, policy, cfg.ppo, seed=cfg.seed, comm=comm)
     ckpt_dir = run_path / "checkpoints"
     latest = latest_checkpoint(ckpt_dir, ctx.rank, ctx.world_size)

@@ -82,6 +82,9 @@ class ImitationEnv:
             self._terminated = wp.zeros(E, dtype=wp.bool)
             self._truncated = wp.zeros(E, dtype=wp.bool)
             self._done = wp.zeros(E, dtype=wp.bool)
+            self._lead_time = wp.zeros(E, dtype=wp.float32)
+            self._lead_q = wp.zeros((E, lay.coords_per_player), dtype=wp.float32)
+            self._lead_qd = wp.zeros((E, lay.dofs_per_player), dtype=wp.float32)
         self.obs_t = wp.to_torch(self._obs)
         self.final_obs_t = wp.to_torch(self._final_obs)
         self.reward_t = wp.to_torch(self.reward_fn.reward)
@@ -131,6 +134,17 @@ class ImitationEnv:
         self._terms_count += self.num_envs
         info = {"final_obs": self.final_obs_t, "reward_terms": self.terms_t}
         return self.obs_t, self.reward_t, self.terminated_t, self.truncated_t, info
+
+    def reference_actions(self, lead_steps: int = 1) -> torch.Tensor:
+        """(E, action_dim) PD targets that replay the reference: its joint angles ``lead_steps``
+        control steps after the current time (the labels of the tracking warm start). A view of
+        an env buffer that the next call overwrites."""
+        lay = self.world.layout
+        with wp.ScopedDevice(self.wp_device):
+            wp.launch(K.time_ahead, dim=self.num_envs,
+                      inputs=[self._time, float(lead_steps) * self.world.sim.control_dt], outputs=[self._lead_time])
+            self.library.joint_state(self._clip, self._lead_time, q_out=self._lead_q, qd_out=self._lead_qd)
+        return wp.to_torch(self._lead_q)[:, lay.coords_per_player - lay.action_dim:]
 
     TERM_NAMES = ("e_pose", "e_vel", "e_ee", "e_root", "e_com")
 
