@@ -31,7 +31,9 @@ class WarmStartConfig:
     epochs: int = 4
     minibatch_size: int = 4096
     lr: float = 1e-3
-    lead: int = 1  # label = the reference this many control steps ahead
+    # label = the reference this many control steps ahead: PD targets lag, and open loop (noise 0.05)
+    # lead 1/2/3/4/6 earn boxing 0.28/0.33/0.36/0.32/0.23, fencing 0.31/0.35/0.36/0.35/0.30
+    lead: int = 3
     value_coef: float = 0.5
 
     def validate(self) -> None:
