@@ -77,3 +77,18 @@ def test_bad_warm_start_settings_are_rejected():
 
     with pytest.raises(WarpduelError, match="warm_start"):
         WarmStartConfig(steps=0).validate()
+
+
+def test_shipped_short_recipes_parse_and_validate():
+    from pathlib import Path
+
+    from warpduel import transfer
+    from warpduel.pretrain import config_from_toml
+
+    configs = Path(__file__).parents[1] / "assets" / "configs"
+    cfg = config_from_toml(configs / "pretrain-short.toml").resolved()
+    assert cfg.warm_start.iterations > 0 and cfg.policy.action_std == 0.05
+    assert cfg.ppo.rollout_steps(cfg.worlds) * cfg.worlds == cfg.ppo.samples_per_iter  # whole steps per world
+    tcfg = transfer.config_from_toml(configs / "transfer-short.toml")
+    tcfg.ppo.validate()
+    assert tcfg.ppo.samples_per_iter % 4096 == 0 and tcfg.schedule.mode == "alternating"
