@@ -123,20 +123,21 @@ def test_fencing_fight_cli(tmp_path, ckpts, capsys):
     _check_stage(usd)
 
 
-def test_shipped_fencing_players_fight_by_default(tmp_path, capsys, monkeypatch):
+@pytest.mark.parametrize("sport, trained_on", [("fencing", "H100-minutes"), ("boxing", "CPU")])
+def test_shipped_players_fight_by_default(sport, trained_on, tmp_path, capsys, monkeypatch):
     """What users run first: no --red/--blue picks the policies in assets/policies/."""
     from warpduel.bout import imitation_player, policy_dir
 
     monkeypatch.delenv("WARPDUEL_POLICY_DIR", raising=False)
-    shipped = sorted(p.name for p in policy_dir().glob("fencing_*.pt"))
-    assert shipped == ["fencing_blue.pt", "fencing_imitation.pt", "fencing_red.pt"]
+    shipped = sorted(p.name for p in policy_dir().glob(f"{sport}_*.pt"))
+    assert shipped == [f"{sport}_blue.pt", f"{sport}_imitation.pt", f"{sport}_red.pt"]
     usd = tmp_path / "bout.usda"
-    code, out, err = _cli(["fight", "--sport", "fencing", "--duration", DUR, "--device", "cpu", "--export", str(usd)],
+    code, out, err = _cli(["fight", "--sport", sport, "--duration", DUR, "--device", "cpu", "--export", str(usd)],
                           capsys)
     assert code == 0, err
-    assert "fencing_red" in out and "fencing_blue" in out and "H100-minutes" in out  # names and provenance
+    assert f"{sport}_red" in out and f"{sport}_blue" in out and trained_on in out  # names and provenance
     _check_stage(usd)
-    assert imitation_player("fencing").policy.obs_dim == OBS_DIM["fencing"]
+    assert imitation_player(sport).policy.obs_dim == OBS_DIM[sport]
 
 
 def _tiny_decoder(path, sport: str):
