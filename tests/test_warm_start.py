@@ -92,3 +92,17 @@ def test_shipped_short_recipes_parse_and_validate():
     tcfg = transfer.config_from_toml(configs / "transfer-short.toml")
     tcfg.ppo.validate()
     assert tcfg.ppo.samples_per_iter % 4096 == 0 and tcfg.schedule.mode == "alternating"
+
+
+def test_ctrl_c_during_the_warm_start_leaves_no_run_behind(clip_file, tmp_path):  # noqa: F811 - fixture
+    cfg = dataclasses.replace(_cfg(clip_file, 1), warm_start=WarmStartConfig(iterations=2, steps=3, minibatch_size=6))
+    run = tmp_path / "r"
+
+    def interrupt(i, row):
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        pretrain(cfg, run, on_warm_start=interrupt)
+    assert not run.exists()
+    pretrain(cfg, run)  # the same directory starts afresh
+    assert (run / "warm_start.jsonl").is_file()

@@ -134,9 +134,19 @@ def pretrain(cfg: PretrainConfig, run_dir: str | Path, *, device: str = "cpu", r
     if cfg.init_mean_pose:
         policy.decoder.init_output_bias(mean_pose(clips))  # a resumed run then loads its own weights
     if not resume and cfg.warm_start.iterations > 0:
-        rows = tracking_warm_start(policy, env, cfg.warm_start, gamma=cfg.ppo.gamma, lam=cfg.ppo.lam,
-                                   seed=rank_seed(cfg.seed, ctx.rank), comm=comm,
-                                   on_iteration=on_warm_start if ctx.rank == 0 else None)
+        try:
+            rows = tracking_warm_start(policy, env, cfg.warm_start, gamma=cfg.ppo.gamma, lam=cfg.ppo.lam,
+                                       seed=rank_seed(cfg.seed, ctx.rank), comm=comm,
+                                       on_iteration=on_warm_start if ctx.rank == 0 else None)
+        except KeyboardInterrupt:
+            # nothing is kept before PPO's first checkpoint: leave no half-made run that would
+            # block both a fresh start and --resume in this directory (it was empty or new)
+            if run is not None:
+                import shutil
+
+                run.close()
+                shutil.rmtree(run_path, ignore_errors=True)
+            raise
         if run is not None:
             import json
 
