@@ -147,7 +147,9 @@ def test_bvh_10k_frames_fast():
     m = parse_bvh(text)
     elapsed = time.perf_counter() - t
     assert m.num_frames == 10000
-    assert elapsed < 1.0, f"10k-frame BVH took {elapsed:.2f} s"
+    # a guard against a per-value Python loop (tens of seconds), not a speed target: the vectorised
+    # reader takes ~0.5 s, and 1.0 s flaked at 1.19 s on a busy 2-core CI machine
+    assert elapsed < 5.0, f"10k-frame BVH took {elapsed:.2f} s"
 
 
 # ---------------------------------------------------------------- hand-written BVH
