@@ -31,6 +31,9 @@ from warpduel.cli.fight_cmd import eval_command, fight_command  # noqa: E402
 
 app.command("fight")(fight_command)
 app.command("eval")(eval_command)
+from warpduel.cli.track_cmd import track_command  # noqa: E402
+
+app.command("track")(track_command)
 
 
 def _version(value: bool) -> None:
@@ -261,8 +264,16 @@ def _train_with_progress(label: str, total: int, run_dir: Path, describe, train)
         try:
             return train(lambda it, m: progress.update(task, completed=it, info=describe(m)))
         except KeyboardInterrupt:
-            console.print(f"interrupted; the last checkpoint is in {run_dir}/checkpoints — continue with --resume")
+            console.print(_interrupted_message(run_dir))
             raise
+
+
+def _interrupted_message(run_dir: Path) -> str:
+    # Ctrl-C before the first checkpoint (e.g. during the warm start) leaves nothing to resume:
+    # the fresh run directory is removed, so point at a new start instead of --resume.
+    if (run_dir / "checkpoints" / "latest.pt").is_file():
+        return f"interrupted; the last checkpoint is in {run_dir}/checkpoints — continue with --resume"
+    return f"interrupted before the first checkpoint; nothing was saved — start {run_dir} again without --resume"
 
 
 def _limit_cpu_threads(device: str) -> None:

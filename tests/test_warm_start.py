@@ -8,6 +8,7 @@ import json
 import pytest
 import torch
 
+from warpduel.cli.main import _interrupted_message
 from tests.test_pretrain import _cfg, clip_file  # noqa: F401 - fixture
 from warpduel.envs.imitation import ImitationEnv
 from warpduel.learn.warm_start import WarmStartConfig, tracking_warm_start
@@ -104,5 +105,7 @@ def test_ctrl_c_during_the_warm_start_leaves_no_run_behind(clip_file, tmp_path):
     with pytest.raises(KeyboardInterrupt):
         pretrain(cfg, run, on_warm_start=interrupt)
     assert not run.exists()
+    assert "without --resume" in _interrupted_message(run)  # what the CLI prints then
     pretrain(cfg, run)  # the same directory starts afresh
     assert (run / "warm_start.jsonl").is_file()
+    assert "continue with --resume" in _interrupted_message(run)
