@@ -49,7 +49,9 @@ def track_command(
             ("still tracking at the end", f"{100 * r['survived_window']:.0f} %"),
             ("first episode ended by fall / low reward", f"{100 * r['first_ended_terminated']:.0f} %"),
             ("first episode ended by clip end / horizon", f"{100 * r['first_ended_timed_out']:.0f} %"),
-            ("terminations per world-minute", f"{r['terminations_per_minute']:.1f}")]
+            ("terminations per world-minute", f"{r['terminations_per_minute']:.1f}"),
+            ("world-seconds per termination", "none ended" if r["seconds_per_termination"] is None
+             else f"{r['seconds_per_termination']:.1f} s")]
     for row in rows:
         table.add_row(*row)
     console.print(table)

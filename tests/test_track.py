@@ -34,6 +34,7 @@ def test_a_standing_policy_tracks_a_standing_clip(run):
     assert r["seconds"] == pytest.approx(0.5)
     # experts start at the clip's mean pose, which for a standing clip is the clip: it holds it
     assert r["survived_window"] == 1.0 and r["episode_length_s"] == pytest.approx(0.5)
+    assert r["terminations_per_minute"] == 0.0 and r["seconds_per_termination"] is None
     assert r["reward_mean"] > 0.95 and r["e_pose"] < 1e-3
     # the training noise (std 0.05 rad on every PD target) alone costs most of the reward
     noisy = evaluate_tracking(run, worlds=3, seconds=0.5, seed=1, deterministic=False)
@@ -59,3 +60,13 @@ def test_cli_prints_json(run):
     r = json.loads(out.stdout.strip().splitlines()[-1])
     assert r["worlds"] == 2 and 0.0 <= r["reward_mean"] <= 1.0
     assert r["survived_window"] + r["first_ended_terminated"] + r["first_ended_timed_out"] == pytest.approx(1.0)
+
+
+def test_cli_table(run):
+    from typer.testing import CliRunner
+
+    from warpduel.cli.main import app
+
+    out = CliRunner().invoke(app, ["track", str(run), "--worlds", "2", "--seconds", "0.2", "--device", "cpu"])
+    assert out.exit_code == 0, out.output
+    assert "mean reward per step" in out.output and "world-seconds per termination" in out.output

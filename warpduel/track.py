@@ -112,4 +112,7 @@ def evaluate_tracking(source: str | Path, *, worlds: int = 64, seconds: float = 
         "first_ended_terminated": float((first_ended_by == 1).double().mean()),  # fall or low reward
         "first_ended_timed_out": float((first_ended_by == 2).double().mean()),  # clip end or horizon
         "terminations_per_minute": float(terminations) / worlds / (steps * dt / 60.0),
+        # not cut short by the clips' ends (episodes started at a random time of a ~20 s clip last
+        # ~10 s on average even when nothing fails): world-seconds played per fall / low-reward end
+        "seconds_per_termination": (steps * dt * worlds / int(terminations)) if int(terminations) else None,
     }
