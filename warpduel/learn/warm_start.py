@@ -20,8 +20,7 @@ import torch
 
 from warpduel.errors import WarpduelError
 from warpduel.learn.distributed import Communicator
-from warpduel.learn.normalizer import Moments
-from warpduel.learn.rollout import compute_gae
+from warpduel.learn.rollout import Collector, RolloutBuffer, compute_gae
 
 
 @dataclass(frozen=True)
@@ -56,43 +55,26 @@ def tracking_warm_start(policy, env, cfg: WarmStartConfig, *, gamma: float, lam:
     E, T = env.num_envs, cfg.steps
     params = [p for name, p in policy.named_parameters() if p.requires_grad and name != "log_std"]
     opt = torch.optim.Adam(params, lr=cfg.lr)
-    gen = torch.Generator(device=device)
-    gen.manual_seed(seed)
     shuffle = torch.Generator()
     shuffle.manual_seed(seed)
-    f = dict(device=device, dtype=torch.float32)
-    obs_buf = torch.zeros(T, E, env.obs_dim, **f)
-    omega_buf = torch.zeros(T, E, policy.cfg.num_experts, **f)
-    target = torch.zeros(T, E, env.action_dim, **f)
-    values, rewards, final_values = (torch.zeros(T, E, **f) for _ in range(3))
-    terminated, truncated = (torch.zeros(T, E, dtype=torch.bool, device=device) for _ in range(2))
-
-    obs = env.reset()
-    omega = policy.initial_state(E, device)
+    # the PPO collector, so the rounds explore exactly as PPO's iterations will
+    buf = RolloutBuffer(T, E, env.obs_dim, env.action_dim, policy.cfg.num_experts, device)
+    collector = Collector(env, policy, seed)
+    target = torch.zeros(T, E, env.action_dim, device=device, dtype=torch.float32)
     history = []
     for it in range(cfg.iterations):
-        moments = Moments.zeros(env.obs_dim, device)
+        collector.begin(buf)
         for t in range(T):
             target[t].copy_(env.reference_actions(cfg.lead))
-            out = policy.act(obs, omega, generator=gen)
-            obs_buf[t].copy_(obs)
-            omega_buf[t].copy_(omega)
-            values[t].copy_(out.value)
-            moments = moments.merge(Moments.of_batch(obs))
-            obs, reward, term, trunc, info = env.step(out.actions)
-            with torch.no_grad():
-                final_values[t].copy_(policy.value(info["final_obs"]))
-            rewards[t].copy_(reward)
-            terminated[t].copy_(term)
-            truncated[t].copy_(trunc)
-            omega = policy.reset_state(out.omega_hat, term | trunc)
-        with torch.no_grad():
-            last_values = policy.value(obs)
-        _, ret = compute_gae(rewards, values, terminated, truncated, final_values, last_values, gamma, lam)
-        policy.obs_norm.update(comm.all_reduce_moments(moments))
+            obs, reward, term, trunc, info = env.step(collector.act(t))
+            collector.record(t, obs, reward, term, trunc, info["final_obs"])
+        collector.finish()
+        _, ret = compute_gae(buf.rewards, buf.values, buf.terminated, buf.truncated, buf.final_values,
+                             buf.last_values, gamma, lam)
+        policy.obs_norm.update(comm.all_reduce_moments(collector.take_moments()))
 
         flat = lambda x: x.reshape(T * E, *x.shape[2:])  # noqa: E731 - sample order does not matter here
-        data = (flat(obs_buf), flat(omega_buf), flat(target), flat(ret))
+        data = (flat(buf.obs), flat(buf.omega_prev), flat(target), flat(ret))
         n = T * E
         mb = max(1, min(n, cfg.minibatch_size // comm.world_size))
         sums = torch.zeros(2, device=device, dtype=torch.float64)
@@ -113,7 +95,7 @@ def tracking_warm_start(policy, env, cfg: WarmStartConfig, *, gamma: float, lam:
                 steps += 1
         policy.eval()
         bc_loss, value_loss = (sums / max(steps, 1)).tolist()
-        row = comm.reduce_metrics({"bc_loss": bc_loss, "value_loss": value_loss, "reward_mean": float(rewards.mean())})
+        row = comm.reduce_metrics({"bc_loss": bc_loss, "value_loss": value_loss, "reward_mean": float(buf.rewards.mean())})
         history.append(row)
         if on_iteration is not None:
             on_iteration(it + 1, row)
