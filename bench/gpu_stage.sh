@@ -20,7 +20,7 @@ PRE=assets/configs/pretrain-short.toml; TR=assets/configs/transfer-short.toml
 
 bring_back() {  # run dir → $OUT/NAME.tar (config, metrics, summary, log, small checkpoints) + latest.pt parts
   local src=$1 name=$2 tmp; tmp=$(mktemp -d); mkdir -p "$tmp/$name"
-  cp "$src"/config.toml "$src"/metrics.jsonl "$OUT/$name.log" "$tmp/$name/" 2>/dev/null
+  cp "$src"/config.toml "$src"/metrics.jsonl "$src"/track.json "$OUT/$name.log" "$tmp/$name/" 2>/dev/null
   for f in "$src"/checkpoints/{decoder,player_red,player_blue,player_shared}.pt; do [ -f "$f" ] && cp "$f" "$tmp/$name/"; done
   python3 bench/run_summary.py "$src" --every ${EVERY:-10} "--keys=${KEYS:-}" 2>&1 | tee "$tmp/$name/summary.jsonl" | tail -4
   tar -C "$tmp" -cf "$OUT/$name.tar" "$name" && rm -f "$OUT/$name.log"
@@ -34,6 +34,9 @@ train() {  # KIND SPORT NAME MINUTES ARGS... : start or resume
   timeout $(( ${minutes%.*} * 60 + 150 )) $W "$kind" --sport "$sport" --device "$DEV" --run-dir "$R/$name" \
     --iterations 100000 --time-limit "$minutes" "${more[@]}" "$@" ${EXTRA:-} > "$OUT/$name.log" 2>&1
   echo "$name rc $?"; tail -c 600 "$OUT/$name.log"; echo
+  # the reward / episode targets, read with the mean action (training metrics include the noise)
+  [ "$kind" = pretrain ] && timeout 120 $W track "$R/$name" --worlds ${TRACK_WORLDS:-1024} --seconds ${TRACK_S:-20} --device "$DEV" --json \
+    > "$R/$name/track.json" 2>/dev/null && cat "$R/$name/track.json"
   bring_back "$R/$name" "$name"
 }
 
