@@ -97,6 +97,12 @@ def mean_pose(clips):
     return torch.as_tensor(np.concatenate([c.joint_q[:, 7:] for c in clips]).mean(0), dtype=torch.float32)
 
 
+def imitation_policy(cfg: PretrainConfig, env: ImitationEnv) -> Policy:
+    """A fresh policy of a (resolved) pretrain config, sized for ``env``, on its device."""
+    policy_cfg = dataclasses.replace(cfg.policy, body_dim=env.body_dim, action_dim=env.action_dim)
+    return Policy(env.obs_dim, policy_cfg).to(env.device)
+
+
 @dataclass
 class PretrainResult:
     run_dir: Path
@@ -129,8 +135,7 @@ def pretrain(cfg: PretrainConfig, run_dir: str | Path, *, device: str = "cpu", r
     # created only once motion and worlds are good, so a failed start leaves nothing behind
     run = RunDir(run_path, resume=resume, tensorboard=ctx.rank == 0) if ctx.rank == 0 else None
     comm.barrier()
-    policy_cfg = dataclasses.replace(cfg.policy, body_dim=env.body_dim, action_dim=env.action_dim)
-    policy = Policy(env.obs_dim, policy_cfg).to(env.device)
+    policy = imitation_policy(cfg, env)
     if cfg.init_mean_pose:
         policy.decoder.init_output_bias(mean_pose(clips))  # a resumed run then loads its own weights
     if not resume and cfg.warm_start.iterations > 0:

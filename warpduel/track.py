@@ -11,7 +11,6 @@ censored at the window (an episode still running at the end counts as the full w
 
 from __future__ import annotations
 
-import dataclasses
 from pathlib import Path
 from typing import Callable
 
@@ -57,8 +56,7 @@ def evaluate_tracking(source: str | Path, *, worlds: int = 64, seconds: float = 
     """Play the imitation policy of ``source`` for ``seconds`` in ``worlds`` worlds; returns a
     JSON-ready dict (see the module docstring for what the numbers mean)."""
     from warpduel.envs.imitation import ImitationEnv
-    from warpduel.policy import Policy
-    from warpduel.pretrain import load_motion
+    from warpduel.pretrain import imitation_policy, load_motion
 
     if worlds < 1:
         raise WarpduelError(f"--worlds must be at least 1 (got {worlds})")
@@ -67,23 +65,21 @@ def evaluate_tracking(source: str | Path, *, worlds: int = 64, seconds: float = 
     cfg, policy_state, iteration = load_imitation_run(source)
     env = ImitationEnv(load_motion(cfg), cfg.sport, num_envs=worlds, device=device, seed=seed,
                        sim=cfg.sim, config=cfg.imitation)
-    policy_cfg = dataclasses.replace(cfg.policy, body_dim=env.body_dim, action_dim=env.action_dim)
-    policy = Policy(env.obs_dim, policy_cfg).to(env.device)
+    policy = imitation_policy(cfg, env)
     try:
         policy.load_state_dict(policy_state)
     except RuntimeError as e:
         raise WarpduelError(f"{source}: the policy does not fit this run's worlds ({str(e).splitlines()[0]})") from None
     policy.eval()
     steps = max(1, round(seconds / env.world.sim.control_dt))
-    gen = torch.Generator(device=env.device)
-    gen.manual_seed(seed)
     dev = env.device
+    gen = torch.Generator(device=dev)
+    gen.manual_seed(seed)
     obs = env.reset()
     omega = policy.initial_state(worlds, dev)
     reward_sum = torch.zeros((), dtype=torch.float64, device=dev)
     first_len = torch.full((worlds,), steps, dtype=torch.int64, device=dev)
     first_ended_by = torch.zeros(worlds, dtype=torch.int64, device=dev)  # 0 running, 1 terminated, 2 timed out
-    ended = torch.zeros(worlds, dtype=torch.bool, device=dev)
     terminations = torch.zeros((), dtype=torch.int64, device=dev)
     env.consume_reward_terms()
     for t in range(steps):
@@ -92,10 +88,9 @@ def evaluate_tracking(source: str | Path, *, worlds: int = 64, seconds: float = 
         reward_sum += reward.sum(dtype=torch.float64)
         terminations += terminated.sum()
         done = terminated | truncated
-        first = done & ~ended
+        first = done & (first_ended_by == 0)
         first_len = torch.where(first, torch.full_like(first_len, t + 1), first_len)
         first_ended_by = torch.where(first, torch.where(terminated, 1, 2), first_ended_by)
-        ended |= done
         omega = policy.reset_state(out.omega_hat, done)
         if on_step is not None:
             on_step(t + 1, steps)
