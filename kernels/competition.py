@@ -373,6 +373,7 @@ def place_start_states(
     seed: int,
     counter: wp.array[wp.int32],  # (1,) restarts so far (advanced by advance_counter)
     half_distance: float,
+    half_distance_range: float,
     pair_yaw_range: float,
     jitter_pos: float,
     jitter_yaw: float,
@@ -380,7 +381,8 @@ def place_start_states(
     reset_qd: wp.array2d[wp.float32],  # (E, 2 * dofs_per_player)
 ):
     """Players face each other across the arena centre: player 0 at (-half, 0) heading +X,
-    player 1 at (+half, 0) heading -X, the pair turned by a random yaw in ±pair_yaw_range about
+    player 1 at (+half, 0) heading -X, half drawn per world in [half_distance -
+    half_distance_range, half_distance] (one value for both players), the pair turned by a random yaw in ±pair_yaw_range about
     the centre, each root jittered by ±jitter_pos (x, y) and ±jitter_yaw. The pose (joint angles,
     root height and tilt, velocities) comes from ``base``; its root is moved and turned about the
     vertical so its heading is the placement's (velocities turned with it)."""
@@ -390,6 +392,7 @@ def place_start_states(
     call = wp.rand_init(seed, counter[0])
     pair_state = wp.rand_init(wp.randi(call), e * 3)
     pair = (2.0 * wp.randf(pair_state) - 1.0) * pair_yaw_range
+    half = half_distance - wp.randf(pair_state) * half_distance_range  # drawn after the yaw: same yaws as before
     state = wp.rand_init(wp.randi(call), e * 3 + 1 + p)
     jx = (2.0 * wp.randf(state) - 1.0) * jitter_pos
     jy = (2.0 * wp.randf(state) - 1.0) * jitter_pos
@@ -397,8 +400,8 @@ def place_start_states(
     side = wp.where(p == 0, -1.0, 1.0)
     c = wp.cos(pair)
     s = wp.sin(pair)
-    x = side * half_distance * c + jx
-    y = side * half_distance * s + jy
+    x = side * half * c + jx
+    y = side * half * s + jy
     yaw = pair + wp.where(p == 0, 0.0, wp.pi) + jyaw
 
     row = 2 * e + p

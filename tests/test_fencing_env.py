@@ -15,6 +15,7 @@ from tests.conftest import THRUST_DISTANCE
 from tests.test_boxing_env import close_distance_ref, judge, mirror_swap, place, set_joint_state, terms
 from warpduel.envs.competition_config import FencingConfig
 from warpduel.envs.fencing import FencingEnv
+from warpduel.errors import WarpduelError
 from warpduel.kernels import competition as K
 
 E = 3
@@ -269,6 +270,28 @@ def test_out_of_piste_terminates_only_that_world(env):
     np.testing.assert_allclose(info["reward_terms"][..., K.T_PENALTY].numpy(), [[0, 0], [env.cfg.w_out, 0], [0, 0]])
     assert r[1, 0] < -env.cfg.w_out + 1.0 and r[1, 1] > -1.0
     assert abs(env.world.link_poses()[1, 0, 0, 0]) < 1.0  # restarted on the piste
+
+
+def test_start_distance_range_draws_each_world_its_own_distance(env):
+    base = env.cfg
+    try:
+        dists = []
+        env.cfg = dataclasses.replace(base, start_distance=2.0, start_distance_range=1.5)
+        for _ in range(4):
+            env.reset()
+            q = env.world.state_0.joint_q.numpy().reshape(E, 2, -1)
+            dists.append(np.hypot(*(q[:, 1, :2] - q[:, 0, :2]).T))
+        dists = np.concatenate(dists)
+        assert dists.min() >= 0.5 - 1e-5 and dists.max() <= 2.0 + 1e-5 and dists.std() > 0.1
+        env.cfg = dataclasses.replace(base, start_distance=2.0)
+        env.reset()
+        q = env.world.state_0.joint_q.numpy().reshape(E, 2, -1)
+        np.testing.assert_allclose(np.hypot(*(q[:, 1, :2] - q[:, 0, :2]).T), 2.0, atol=1e-5)
+    finally:
+        env.cfg = base
+        env.reset()
+    with pytest.raises(WarpduelError, match="start_distance_range"):
+        FencingConfig(start_distance=1.0, start_distance_range=1.0).validate()
 
 
 def test_config_defaults_follow_spec():

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import dataclasses
 import subprocess
 import sys
 
 import pytest
 import torch
 
+from warpduel.config import load_toml
 from warpduel.errors import WarpduelError
 from warpduel.learn.config import PPOConfig
 from warpduel.learn.schedule import TransferSchedule
@@ -83,3 +85,21 @@ def test_cli_errors_are_one_line(tmp_path):
     res = _cli("--from", str(path), "--sport", "fencing", "--run-dir", str(tmp_path / "r"), *TINY)
     assert res.returncode == 2 and "for boxing, not fencing" in res.stderr
     assert not (tmp_path / "r").exists()
+    res = _cli("--from", str(path), "--run-dir", str(tmp_path / "r"), "--set", "boxing.start_distance_range=3")
+    assert res.returncode == 2 and "start_distance_range must be in [0, start_distance)" in res.stderr
+    assert "Traceback" not in res.stderr and not (tmp_path / "r").exists()
+
+
+def test_sport_rules_come_from_the_sport_section(tmp_path):
+    toml = tmp_path / "tr.toml"
+    toml.write_text("[fencing]\nstart_distance_range = 2.5\nmatch_scale = 10\n[boxing]\nw_close = 0.5\n")
+    cfg = load_toml(TransferConfig(sport="fencing"), toml)
+    assert (cfg.rules().start_distance_range, cfg.rules().match_scale) == (2.5, 10.0)
+    assert dataclasses.replace(cfg, sport="boxing").rules().w_close == 0.5
+    with pytest.raises(WarpduelError, match="unknown key 'start_dist'"):
+        load_toml(TransferConfig(), _write(tmp_path / "bad.toml", "[fencing]\nstart_dist = 1\n"))
+
+
+def _write(path, text):
+    path.write_text(text)
+    return path

@@ -13,6 +13,7 @@ from typing import Callable
 import torch
 
 from warpduel.config import SimConfig, load_toml, sport_config
+from warpduel.envs.competition_config import BoxingConfig, FencingConfig
 from warpduel.errors import WarpduelError
 from warpduel.learn.checkpoint import atomic_torch_save
 from warpduel.learn.config import PPOConfig
@@ -34,6 +35,13 @@ class TransferConfig:
     schedule: TransferSchedule = field(default_factory=TransferSchedule)
     sim: SimConfig = field(default_factory=SimConfig)
     ppo: PPOConfig = field(default_factory=PPOConfig)
+    # the training env's rules and shaping, per sport ([boxing] / [fencing] in TOML, --set
+    # fencing.start_distance_range=2.5); only the section of --sport is used
+    boxing: BoxingConfig = field(default_factory=BoxingConfig)
+    fencing: FencingConfig = field(default_factory=FencingConfig)
+
+    def rules(self) -> BoxingConfig | FencingConfig:
+        return self.boxing if self.sport == "boxing" else self.fencing
 
     def validate(self) -> None:
         sport_config(self.sport)
@@ -43,6 +51,7 @@ class TransferConfig:
         if self.worlds < 1 or self.iterations < 0 or self.checkpoint_every < 1:
             raise WarpduelError("worlds and checkpoint_every must be positive, iterations non-negative")
         self.schedule.validate()
+        self.rules().validate()
         self.sim.validate()
         self.ppo.validate()
 
@@ -132,7 +141,7 @@ def transfer(cfg: TransferConfig, run_dir: str | Path, *, device: str = "cpu", r
     RunDir.check(run_path, resume)
     seed_everything(rank_seed(cfg.seed, ctx.rank))
     env = make_competition_env(cfg.sport, num_envs=cfg.worlds, device=str(ctx.device),
-                               seed=rank_seed(cfg.seed, ctx.rank), sim=cfg.sim)
+                               seed=rank_seed(cfg.seed, ctx.rank), sim=cfg.sim, config=cfg.rules())
     # created only once the worlds are built, so a failed start leaves nothing behind
     run = RunDir(run_path, resume=resume, tensorboard=ctx.rank == 0) if ctx.rank == 0 else None
     comm.barrier()

@@ -97,6 +97,7 @@ class CompetitionEnv:
                  sport: SportConfig | str | None = None):
         sport = sport_config(sport or self.SPORT) if sport is None or isinstance(sport, str) else sport
         self.cfg = config if config is not None else self.CONFIG()
+        self.cfg.validate()
         # The world's nominal placement (world.default_joint_state) is the env's unjittered start.
         sport = dataclasses.replace(sport, start_distance=self.cfg.start_distance,
                                     start_jitter_pos=self.cfg.start_jitter_pos,
@@ -382,7 +383,7 @@ class CompetitionEnv:
                                      qd_out=self._base_qd)
         wp.launch(K.place_start_states, dim=(self.num_envs, 2),
                   inputs=[mask, self._base_q, self._base_qd, self.seed, self._rng_counter, 0.5 * c.start_distance,
-                          c.start_pair_yaw, c.start_jitter_pos, c.start_jitter_yaw],
+                          0.5 * c.start_distance_range, c.start_pair_yaw, c.start_jitter_pos, c.start_jitter_yaw],
                   outputs=[self._reset_q, self._reset_qd])
         wp.launch(K.advance_counter, dim=1, inputs=[self._rng_counter])
         self.world.reset(mask, self._reset_q, self._reset_qd)

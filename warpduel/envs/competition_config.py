@@ -10,6 +10,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from warpduel.errors import WarpduelError
+
 
 @dataclass(frozen=True)
 class CompetitionConfig:
@@ -39,12 +41,24 @@ class CompetitionConfig:
     # Start: players face each other across the centre, ``start_distance`` apart, the pair turned
     # by a uniform random yaw in ±start_pair_yaw about the centre, each root jittered (seeded).
     start_distance: float = 2.0
+    # > 0: each restart draws the distance uniformly from [start_distance - range, start_distance]
+    # (training only: bouts keep the official distance). The paper's close term exp(-3 d²) is
+    # ~1e-8 at the fencers' 4 m, so without closer starts no gradient pulls them together.
+    start_distance_range: float = 0.0
     start_pair_yaw: float = 0.0
     start_jitter_pos: float = 0.05
     start_jitter_yaw: float = 0.05
     # Reference-state init: start poses from the motion library when clips are given, else the
     # rest pose.
     use_reference_init: bool = True
+
+    def validate(self) -> None:
+        if self.start_distance <= 0:
+            raise WarpduelError(f"start_distance must be positive, got {self.start_distance}")
+        if not 0 <= self.start_distance_range < self.start_distance:
+            raise WarpduelError(f"start_distance_range must be in [0, start_distance), got "
+                                f"{self.start_distance_range} with start_distance {self.start_distance}",
+                                hint="the closest start is start_distance - start_distance_range")
 
 
 @dataclass(frozen=True)
