@@ -1,5 +1,6 @@
 """Summarise `warpduel fight --json` bouts (one JSON object per line on stdin) as the issue's
-evaluation statistics: decisive share, why bouts ended, damage landed per minute, touches, falls.
+evaluation statistics: decisive share, why bouts ended, damage landed per minute, touches, falls,
+how close the players came.
 
     warpduel fight --sport boxing --bouts 100 --json | python3 bench/bout_stats.py
 """
@@ -13,6 +14,7 @@ import sys
 
 def summarize(bouts: list[dict]) -> dict:
     n = len(bouts)
+    first = bouts[0] if bouts else {}
     reasons = collections.Counter(r for b in bouts for r in set(b["reasons"]))
     minutes = sum(b["end_s"] for b in bouts) / 60.0
     damage = sum(sum(b["damage"]) for b in bouts)
@@ -30,6 +32,9 @@ def summarize(bouts: list[dict]) -> dict:
         "damage_per_minute": damage / max(minutes, 1e-9),  # both players together
         "touches_per_bout": touches / max(n, 1),
         "falls_per_bout": sum(sum(b["fell"]) for b in bouts) / max(n, 1),
+        # did they meet: the closest the two roots came, and the share of bouts they came within 1.5 m
+        "mean_closest_m": sum(b["closest_m"] for b in bouts) / max(n, 1) if "closest_m" in first else None,
+        "met_share": sum(b["closest_m"] < 1.5 for b in bouts) / max(n, 1) if "closest_m" in first else None,
     }
 
 

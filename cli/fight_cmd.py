@@ -110,7 +110,8 @@ def fight_command(
         return
     table = RichTable(title=f"warpduel fight — {sport}, {bouts} bout(s), seed {seed}")
     for col in ("bout", "winner", "why", "end s", "red " + ("damage" if sport == "boxing" else "touches"),
-                "blue " + ("damage" if sport == "boxing" else "touches"), "touch times red / blue (s)", "falls"):
+                "blue " + ("damage" if sport == "boxing" else "touches"), "touch times red / blue (s)", "falls",
+                "closest m"):
         table.add_column(col)
     for b in result.bouts:
         score = (lambda p: f"{b.damage[p]:.1f} ({len(b.touches[p])} touches)") if sport == "boxing" else \
@@ -118,7 +119,7 @@ def fight_command(
         times = " / ".join(", ".join(f"{t:.2f}" for t in b.touches[p]) or "-" for p in (0, 1))
         falls = ", ".join(s for s, f in zip(("red", "blue"), b.fell) if f) or "-"
         table.add_row(str(b.world), b.winner, ", ".join(b.reasons) or "-", f"{b.end_s:.2f}", score(0), score(1),
-                      times, falls)
+                      times, falls, f"{b.closest_m:.2f}")
     console.print(table)
     for side, p in zip(("red", "blue"), players):
         if p.note:

@@ -6,6 +6,7 @@ import json
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -14,6 +15,8 @@ import torch
 from warpduel.bout import OBS_DIM, load_player, round_robin_pairs, run_bouts, bout_recording
 from warpduel.export.usd_bout import PLAYER_SCOPES, write_bout_usd
 from warpduel.policy import Policy, PolicyConfig
+
+REPO = Path(__file__).resolve().parents[1]
 
 DUR = "0.2"  # 6 control steps: CPU steps cost ~0.4 s each
 
@@ -90,6 +93,8 @@ def test_boxing_bout_usd_and_determinism(tmp_path, ckpts, capsys):
     _check_stage(lib, run.recording.body_q)
     # the start plus one frame per step, the finishing step included
     assert run.recording.body_q.shape[0] == run.bouts[0].steps + 1
+    root = run.recording.body_q[:, :, 0, :2].astype(np.float64)
+    assert run.bouts[0].closest_m == pytest.approx(np.hypot(*(root[:, 1] - root[:, 0]).T).min(), abs=2e-4)
 
     # the CLI, same seed: byte-identical; another seed: a different bout
     a, b = tmp_path / "a.usda", tmp_path / "b.usda"
@@ -99,6 +104,10 @@ def test_boxing_bout_usd_and_determinism(tmp_path, ckpts, capsys):
     assert code == 0, err
     rows = [json.loads(line) for line in out.splitlines() if line.startswith("{")]
     assert len(rows) == 2 and rows[0]["reasons"]
+    stats = json.loads(subprocess.run([sys.executable, str(REPO / "bench" / "bout_stats.py")], input=out,
+                                      capture_output=True, text=True, check=True).stdout)
+    assert stats["bouts"] == 2 and stats["mean_closest_m"] == pytest.approx(sum(r["closest_m"] for r in rows) / 2)
+    assert 0 <= stats["met_share"] <= 1
     assert a.read_bytes() == lib.read_bytes()
     code, out, err = _cli(["fight", "--sport", "boxing", "--red", ckpts["boxing"][0], "--blue", "random",
                            "--duration", DUR, "--seed", "1", "--device", "cpu", "--export", str(b)], capsys)

@@ -165,6 +165,7 @@ class BoutResult:
     damage: list[float]  # dealt by red, blue
     touches: list[list[float]]  # times (s) of each player's touches
     fell: list[bool]
+    closest_m: float  # smallest horizontal distance between the two roots during the bout
 
     def as_dict(self) -> dict:
         return dataclasses.asdict(self)
@@ -264,6 +265,7 @@ def _play(env, sport, players, pairs, groups, duration, seed, record, dev, gen, 
     damage = np.zeros((E, 2))
     touches = [[[], []] for _ in range(E)]
     fell = np.zeros((E, 2), bool)
+    closest = _root_distance(world, E)
     views = world.torch_views()
     frames, forces, events = [], [], []
     if record:
@@ -292,6 +294,7 @@ def _play(env, sport, players, pairs, groups, duration, seed, record, dev, gen, 
         pen = info["reward_terms"][..., 4].cpu().numpy() if "reward_terms" in info else np.zeros((E, 2))
         live = ~done
         damage[live] += dmg[live]
+        closest[live] = np.minimum(closest[live], _root_distance(world, E)[live])
         for e, p in zip(*np.nonzero(touch & live[:, None])):  # touches are rare: a short list
             touches[e][p].append(round(t * dt, 6))
             if record and e == 0:
@@ -326,13 +329,20 @@ def _play(env, sport, players, pairs, groups, duration, seed, record, dev, gen, 
         bouts.append(BoutResult(world=e, red=names[pairs[e][0]], blue=names[pairs[e][1]], winner=wname,
                                 reasons=reason_names(reason[e]), end_s=round(float(end_step[e]) * dt, 6),
                                 steps=int(end_step[e]), damage=[round(float(x), 6) for x in damage[e]],
-                                touches=touches[e], fell=[bool(x) for x in fell[e]]))
+                                touches=touches[e], fell=[bool(x) for x in fell[e]],
+                                closest_m=round(float(closest[e]), 4)))
     rec = None
     if record:
         rec = Recording(np.stack(frames).astype(np.float32), np.stack(forces).astype(np.float32), events,
                         fps=round(1.0 / dt, 6))
     return RunResult(sport, duration, seed, bouts, rec, tuple(world.layout.link_names),
                      Path(world.sport.character_path()), Path(world.sport.arena_path()))
+
+
+def _root_distance(world, E: int) -> np.ndarray:
+    """(E,) horizontal distance between the two players' root links, as the export shows them."""
+    root = world.link_poses()[:, :, 0, :2].astype(np.float64)  # (E, 2, xy)
+    return np.hypot(*(root[:, 1] - root[:, 0]).T)
 
 
 def bout_recording(run: RunResult):
