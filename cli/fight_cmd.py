@@ -63,18 +63,22 @@ def fight_command(
     preview: Optional[Path] = typer.Option(None, help="Write a preview of the first bout (.png filmstrip, .gif, .mp4)."),
     duration: Optional[float] = typer.Option(None, help="Bout length in seconds (default: the sport's official one)."),
     bouts: int = typer.Option(1, help="Bouts, simulated in parallel worlds."),
+    start_distance: Optional[float] = typer.Option(None, help="Metres between the players at the start, for "
+                                                   "drills at close range (default: the sport's official "
+                                                   "distance, boxing 2, fencing 4)."),
     seed: int = typer.Option(0, help="Seed for start poses and the random baseline."),
     device: Optional[str] = typer.Option(None, help="cpu or cuda:N (default: the GPU when present)."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object per bout."),
 ) -> None:
     """Run bouts between two players; print the scoreboard, optionally export USD and a preview."""
-    from warpduel.bout import bout_recording, check_duration, check_sport, run_bouts
+    from warpduel.bout import bout_recording, check_duration, check_sport, competition_config, run_bouts
     from warpduel.export.preview import check_preview_path
     from warpduel.export.usd_bout import check_export_path
 
     # every check before any world is built
     check_sport(sport)
     duration = check_duration(duration, sport)
+    competition_config(sport, duration, start_distance)  # a bad --start-distance fails here
     if bouts < 1:
         raise WarpduelError(f"--bouts must be at least 1, got {bouts}")
     if export is not None:
@@ -90,7 +94,8 @@ def fight_command(
 
     with _bout_progress(f"{sport}: {bouts} bout(s)", duration, enabled=not as_json) as on_step:
         result = run_bouts(sport, players, [(0, 1)] * bouts, duration=duration, seed=seed, device=device,
-                           record=export is not None or preview is not None, on_step=on_step)
+                           record=export is not None or preview is not None, on_step=on_step,
+                           start_distance=start_distance)
     if export is not None:
         from warpduel.export.usd_bout import write_bout_usd
 

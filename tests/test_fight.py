@@ -204,6 +204,8 @@ def _bad_cases(tmp_path, ckpts):
         "eval bad plot dir": ["eval", "--sport", "boxing", ckpts["boxing"][0], "-o", str(tmp_path / "no" / "t.png")],
         "zero bouts": base + ["--bouts", "0"],
         "skeleton without export": base + ["--skeleton"],
+        "start inside each other": base + ["--start-distance", "0.2", "--export", str(tmp_path / "x.usda")],
+        "start outside the ring": base + ["--start-distance", "9", "--export", str(tmp_path / "x.usda")],
     }
     if os.geteuid() == 0:  # root writes into read-only directories: nothing to refuse
         del cases["read-only dir"]
@@ -241,6 +243,14 @@ def test_bad_input_subprocess(tmp_path):
     lines = [line for line in r.stderr.splitlines() if line.strip() and "CUDA" not in line]
     assert r.returncode == 2 and len(lines) == 1 and "duration" in lines[0]
     assert "Traceback" not in r.stderr and not out.exists()
+
+
+def test_start_distance_drills_start_closer():
+    random = load_player("random", "fencing")
+    run = run_bouts("fencing", [random, random], [(0, 1)] * 2, duration=0.1, seed=2, start_distance=1.5)
+    assert all(b.closest_m < 1.5 + 0.15 for b in run.bouts)  # start jitter ±0.05 m per root and axis
+    official = run_bouts("fencing", [random, random], [(0, 1)] * 2, duration=0.1, seed=2)
+    assert all(b.closest_m > 3.5 for b in official.bouts)
 
 
 def test_recording_keeps_the_last_state_of_a_finished_bout():

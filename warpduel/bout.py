@@ -204,23 +204,41 @@ class RunResult:
                 **{f"{k}_rate": v / n for k, v in count.items()}}
 
 
-def competition_config(sport: str, duration: float):
+MIN_START_DISTANCE = 0.5  # m between the roots: closer, the two bodies would start inside each other
+
+
+def competition_config(sport: str, duration: float, start_distance: float | None = None):
+    """The sport's official rules with the bout length ``duration`` (and, for drills, another
+    start distance between the roots; None keeps the official one)."""
     from warpduel.envs.competition_config import BoxingConfig, FencingConfig
 
-    if sport == "boxing":
-        return BoxingConfig(match_s=duration)
-    return FencingConfig(bout_s=duration)
+    cfg = BoxingConfig(match_s=duration) if sport == "boxing" else FencingConfig(bout_s=duration)
+    if start_distance is not None:
+        from warpduel.config import sport_config
+        from warpduel.envs.competition import arena_size
+
+        size = arena_size(sport_config(sport).arena_path())
+        # the pair lies along the arena's x axis, or at any yaw (then the narrower side bounds it);
+        # half a metre to each edge
+        room = (size[0] if cfg.start_pair_yaw == 0 else min(size)) - 1.0
+        if not MIN_START_DISTANCE <= start_distance <= room:
+            raise WarpduelError(f"--start-distance {start_distance:g} m: a {sport} start needs "
+                                f"{MIN_START_DISTANCE:g} to {room:g} m", hint=f"the official one is {cfg.start_distance:g} m")
+        cfg = dataclasses.replace(cfg, start_distance=float(start_distance))
+    return cfg
 
 
 def run_bouts(sport: str, players: list[Player], pairs: list[tuple[int, int]], *, duration: float | None = None,
               seed: int = 0, device: str = "cpu", record: bool = False, env=None,
-              on_step: Callable[[float], None] | None = None) -> RunResult:
+              on_step: Callable[[float], None] | None = None, start_distance: float | None = None) -> RunResult:
     """Play ``len(pairs)`` bouts in parallel worlds; see the module docstring. ``on_step(seconds)``
-    is called after every control step with the simulated time (progress bars)."""
+    is called after every control step with the simulated time (progress bars);
+    ``start_distance`` (m) replaces the official one (drills)."""
     from warpduel.envs.factory import make_competition_env
 
     check_sport(sport)
     duration = check_duration(duration, sport)
+    rules = competition_config(sport, duration, start_distance)
     if not pairs:
         raise WarpduelError("no bouts to run")
     E = len(pairs)
@@ -231,7 +249,7 @@ def run_bouts(sport: str, players: list[Player], pairs: list[tuple[int, int]], *
 
         # One bout on the CPU (what `fight` runs first): MuJoCo's C library, ~8x MuJoCo-Warp's CPU kernels
         sim = SimConfig(cpu_solver="mujoco-c") if E == 1 and dev.type == "cpu" else None
-        env = make_competition_env(sport, E, device=device, seed=seed, config=competition_config(sport, duration),
+        env = make_competition_env(sport, E, device=device, seed=seed, config=rules,
                                    sim=sim)
     max_steps = env.steps_of(duration) + 2  # the env truncates at duration; a margin for safety
     gen = torch.Generator(device=dev)
