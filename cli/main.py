@@ -214,18 +214,23 @@ def transfer(
     enc_only_iters: int = typer.Option(300, help="Alternating: decoder frozen for this many iterations first."),
     alternate_every: int = typer.Option(50, help="Alternating: then switch e2e/enc-only every this many iterations."),
     shared_policy: bool = typer.Option(False, help="One policy for both players instead of one each."),
+    pool_size: int = typer.Option(0, help="Opponent pool: keep this many past snapshots of each player (every "
+                                  "pool.every = 50 iterations) and let them play a quarter of the worlds "
+                                  "(pool.fraction); 0 = off."),
     seed: int = typer.Option(0, help="Seed for worlds, policies and PPO."),
-    config: Optional[Path] = typer.Option(None, help="TOML file with overrides (\\[sim], \\[ppo], \\[schedule])."),
+    config: Optional[Path] = typer.Option(None, help="TOML file with overrides (\\[sim], \\[ppo], \\[schedule], "
+                                          "\\[pool], \\[boxing] or \\[fencing] rules)."),
     time_limit: Optional[float] = typer.Option(None, "--time-limit", help=_TIME_LIMIT_HELP),
     set_: list[str] = typer.Option([], "--set", help="Override one setting, e.g. --set ppo.lr=1e-4."),
 ) -> None:
     """Stage 2: reuse the imitation motor decoder; train a task encoder per player by self-play."""
     from warpduel.config import parse_overrides, replace_from_mapping
+    from warpduel.learn.pool import PoolConfig
     from warpduel.learn.schedule import TransferSchedule
     from warpduel.transfer import TransferConfig, config_from_toml, transfer as run_transfer
 
     cfg = TransferConfig(sport=sport, source=str(source or ""), worlds=worlds, iterations=iterations, seed=seed,
-                         shared_policy=shared_policy,
+                         shared_policy=shared_policy, pool=PoolConfig(size=pool_size),
                          schedule=TransferSchedule(schedule, enc_only_iters, alternate_every))
     if config is not None:
         cfg = config_from_toml(config, cfg)

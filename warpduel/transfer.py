@@ -18,6 +18,7 @@ from warpduel.errors import WarpduelError
 from warpduel.learn.checkpoint import atomic_torch_save
 from warpduel.learn.config import PPOConfig
 from warpduel.learn.loop import latest_checkpoint, run_iterations, start_or_resume
+from warpduel.learn.pool import PoolConfig
 from warpduel.learn.rundir import RunDir, config_to_dict
 from warpduel.learn.schedule import TransferSchedule
 from warpduel.policy import DECODER_FORMAT, Policy, PolicyConfig
@@ -35,6 +36,7 @@ class TransferConfig:
     schedule: TransferSchedule = field(default_factory=TransferSchedule)
     sim: SimConfig = field(default_factory=SimConfig)
     ppo: PPOConfig = field(default_factory=PPOConfig)
+    pool: PoolConfig = field(default_factory=PoolConfig)  # past opponents (off by default)
     # the training env's rules and shaping, per sport ([boxing] / [fencing] in TOML, --set
     # fencing.start_distance_range=2.5); only the section of --sport is used
     boxing: BoxingConfig = field(default_factory=BoxingConfig)
@@ -51,6 +53,12 @@ class TransferConfig:
         if self.worlds < 1 or self.iterations < 0 or self.checkpoint_every < 1:
             raise WarpduelError("worlds and checkpoint_every must be positive, iterations non-negative")
         self.schedule.validate()
+        self.pool.validate()
+        if self.pool.enabled:
+            if self.shared_policy:
+                raise WarpduelError("the opponent pool needs one policy per player",
+                                    hint="drop --shared-policy or set pool.size = 0")
+            self.pool.worlds_per_side(self.worlds)
         self.rules().validate()
         self.sim.validate()
         self.ppo.validate()
@@ -148,11 +156,12 @@ def transfer(cfg: TransferConfig, run_dir: str | Path, *, device: str = "cpu", r
     n_policies = 1 if cfg.shared_policy else 2
     policies = [build_player_policy(cfg.sport, env.obs_dim, env.body_dim, env.action_dim, decoder_path, decoder,
                                     env.device) for _ in range(n_policies)]
-    trainer = SelfPlayTrainer(env, policies, cfg.ppo, cfg.schedule, seed=cfg.seed, comm=comm)
+    trainer = SelfPlayTrainer(env, policies, cfg.ppo, cfg.schedule, seed=cfg.seed, comm=comm, pool=cfg.pool)
     ckpt_dir = run_path / "checkpoints"
     latest = latest_checkpoint(ckpt_dir, ctx.rank, ctx.world_size)
     time_offset_s = start_or_resume(trainer, run, latest, resume, cfg)
-    samples_per_iter = trainer.steps * env.num_envs * 2 * ctx.world_size
+    # the samples PPO learns from (the opponent pool's snapshot moves are simulated, not learnt)
+    samples_per_iter = trainer.steps * sum(seat.num_envs for seat in trainer.seats) * ctx.world_size
 
     def save_players() -> None:
         if ctx.rank == 0:

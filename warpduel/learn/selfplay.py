@@ -9,6 +9,8 @@ standard :class:`~warpduel.learn.rollout.Collector` over a view of that env:
 * ``shared``: one seat over all 2E player rows (row e·2 + p), one policy learning from both sides.
 
 Per iteration the schedule freezes or unfreezes each policy's motor decoder (Enc-only / e2e).
+With an opponent pool (:mod:`warpduel.learn.pool`) each seat plays only its learner worlds and the
+pool's snapshots fill in the other player's actions in the rest.
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ import torch
 from warpduel.learn.checkpoint import load_checkpoint, save_checkpoint
 from warpduel.learn.config import PPOConfig
 from warpduel.learn.distributed import Communicator, rank_seed
+from warpduel.learn.pool import OpponentPool, PoolConfig
 from warpduel.learn.ppo import PPO
 from warpduel.learn.rollout import Collector, RolloutBuffer, summarize
 from warpduel.learn.schedule import TransferSchedule
@@ -30,9 +33,11 @@ SEAT_NAMES = ("red", "blue")
 class _SeatView:
     """What a Collector needs of an env (sizes, device, first observation) for one seat."""
 
-    def __init__(self, env, obs0: torch.Tensor, rows: slice | None):
+    def __init__(self, env, obs0: torch.Tensor, rows: int | None, worlds: torch.Tensor | None = None):
         self.rows = rows  # player index (separate) or None (shared: all player rows)
-        self.num_envs = env.num_envs if rows is not None else 2 * env.num_envs
+        self.worlds = worlds  # the worlds this seat plays in (None: all; the opponent pool takes some)
+        n = env.num_envs if worlds is None else len(worlds)
+        self.num_envs = n if rows is not None else 2 * n
         self.obs_dim, self.action_dim, self.body_dim, self.device = env.obs_dim, env.action_dim, env.body_dim, env.device
         self._obs0 = self.pick(obs0)
 
@@ -40,11 +45,13 @@ class _SeatView:
         """This seat's rows of an (E, 2, ...) tensor."""
         if self.rows is None:
             return x.reshape(-1, *x.shape[2:])
-        return x[:, self.rows]
+        return x[:, self.rows] if self.worlds is None else x[self.worlds, self.rows]
 
     def pick_flags(self, flags: torch.Tensor) -> torch.Tensor:
         """Per-world flags (E,) → this seat's rows."""
-        return flags if self.rows is not None else flags.repeat_interleave(2)
+        if self.rows is None:
+            return flags.repeat_interleave(2)
+        return flags if self.worlds is None else flags[self.worlds]
 
     def reset(self) -> torch.Tensor:
         return self._obs0
@@ -52,7 +59,7 @@ class _SeatView:
 
 class SelfPlayTrainer:
     def __init__(self, env, policies: list, cfg: PPOConfig = PPOConfig(), schedule: TransferSchedule = TransferSchedule(),
-                 *, seed: int = 0, comm: Communicator | None = None):
+                 *, seed: int = 0, comm: Communicator | None = None, pool: PoolConfig = PoolConfig()):
         if len(policies) not in (1, 2):
             raise ValueError("one shared policy or one per player")
         self.comm = comm or Communicator()
@@ -60,7 +67,11 @@ class SelfPlayTrainer:
         self.policies = policies
         self.shared = len(policies) == 1
         obs0 = env.reset()
-        self.seats = [_SeatView(env, obs0, None)] if self.shared else [_SeatView(env, obs0, p) for p in (0, 1)]
+        self.pool = OpponentPool(pool, policies, obs0, seed=seed) if pool.enabled else None
+        if self.shared:
+            self.seats = [_SeatView(env, obs0, None)]
+        else:
+            self.seats = [_SeatView(env, obs0, p, self.pool.learner_worlds(p) if self.pool else None) for p in (0, 1)]
         self.buffers, self.collectors, self.ppos = [], [], []
         for i, (seat, policy) in enumerate(zip(self.seats, policies)):
             self.comm.broadcast_module_(policy)
@@ -82,13 +93,25 @@ class SelfPlayTrainer:
         phases = [self.schedule.apply(p, self.iteration) for p in self.policies]
         for c, buf in zip(self.collectors, self.buffers):
             c.begin(buf)
+        if self.pool is not None:
+            self.pool.begin(self.iteration, self.policies)
         for t in range(self.steps):
             acts = [c.act(t) for c in self.collectors]
-            actions = acts[0].reshape(-1, 2, acts[0].shape[-1]) if self.shared else torch.stack(acts, dim=1)
+            if self.shared:
+                actions = acts[0].reshape(-1, 2, acts[0].shape[-1])
+            elif self.pool is None:
+                actions = torch.stack(acts, dim=1)
+            else:
+                actions = torch.empty((self.env.num_envs, 2, acts[0].shape[-1]), device=acts[0].device)
+                for p, (seat, a) in enumerate(zip(self.seats, acts)):
+                    actions[seat.worlds, p] = a
+                self.pool.act(actions)
             obs, reward, terminated, truncated, info = self.env.step(actions)
             for seat, c in zip(self.seats, self.collectors):
                 c.record(t, seat.pick(obs), seat.pick(reward), seat.pick_flags(terminated),
                          seat.pick_flags(truncated), seat.pick(info["final_obs"]))
+            if self.pool is not None:
+                self.pool.record(obs, terminated | truncated)
         metrics: dict[str, float] = {}
         for name, c, buf, ppo, phase in zip(self.names(), self.collectors, self.buffers, self.ppos, phases):
             stats = c.finish()
@@ -101,6 +124,8 @@ class SelfPlayTrainer:
             metrics.update({f"{name}/{k}": v for k, v in seat_metrics.items()})
         self.iteration += 1
         metrics["iteration"] = float(self.iteration)
+        if self.pool is not None:
+            metrics["pool_snapshots"] = float(len(self.pool.snapshots[0]))
         return metrics
 
     # ------------------------------------------------------------------ checkpoints
@@ -110,6 +135,8 @@ class SelfPlayTrainer:
             parts.update({f"policy_{name}": policy, f"ppo_{name}": ppo, f"collector_{name}": c})
         if hasattr(self.env, "state_dict") and hasattr(self.env, "load_state_dict"):
             parts["env"] = self.env
+        if self.pool is not None:
+            parts["pool"] = self.pool
         return parts
 
     def save(self, path, config: dict[str, Any] | None = None):

@@ -1,0 +1,87 @@
+"""Opponent pool on CPU: world split, frozen snapshots, exact resume, bad settings."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import pytest
+import torch
+
+from tests.test_transfer import _decoder
+from warpduel.envs.factory import make_competition_env
+from warpduel.errors import WarpduelError
+from warpduel.learn.config import PPOConfig
+from warpduel.learn.pool import PoolConfig
+from warpduel.learn.schedule import TransferSchedule
+from warpduel.learn.selfplay import SelfPlayTrainer
+from warpduel.transfer import TransferConfig, build_player_policy, read_decoder, transfer
+
+PPO_TINY = PPOConfig(samples_per_iter=48, minibatch_size=16, epochs=1, lr=1e-3)
+POOL = PoolConfig(size=2, every=1, fraction=0.5)
+
+
+def _same(a: dict, b: dict) -> bool:
+    return a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
+
+
+def test_worlds_split_and_snapshots_stay_frozen(tmp_path):
+    path, _ = _decoder(tmp_path, "boxing")
+    env = make_competition_env("boxing", 4, device="cpu", seed=0)
+    dec = read_decoder(path)
+    policies = [build_player_policy("boxing", env.obs_dim, env.body_dim, env.action_dim, path, dec, "cpu")
+                for _ in range(2)]
+    trainer = SelfPlayTrainer(env, policies, PPO_TINY, TransferSchedule("e2e"), seed=3, pool=POOL)
+    # k = 1: world 0 red vs blue's snapshot, world 1 blue vs red's snapshot, worlds 2-3 both learn
+    assert trainer.seats[0].worlds.tolist() == [0, 2, 3] and trainer.seats[1].worlds.tolist() == [1, 2, 3]
+    assert trainer.buffers[0].num_envs == 3
+
+    before = {k: v.clone() for k, v in policies[0].state_dict().items()}
+    trainer.train_iteration()
+    assert len(trainer.pool.snapshots[0]) == 1 and _same(trainer.pool.snapshots[0][0], before)
+    assert not _same(policies[0].state_dict(), before)  # e2e: the learner moved, its snapshot did not
+    after_1 = {k: v.clone() for k, v in policies[0].state_dict().items()}
+    for _ in range(2):
+        m = trainer.train_iteration()
+    assert m["pool_snapshots"] == 2.0  # three taken (iterations 0, 1, 2), the last two kept
+    assert not any(_same(s, before) for s in trainer.pool.snapshots[0])
+    assert _same(trainer.pool.snapshots[0][0], after_1)
+    # the snapshot playing now holds one of the kept states and is not trained
+    live = trainer.pool.players[0].state_dict()
+    assert any(_same(live, s) for s in trainer.pool.snapshots[0])
+    assert all(not p.requires_grad for p in trainer.pool.players[0].parameters())
+
+
+def test_resume_with_a_pool_is_exact(tmp_path):
+    path, _ = _decoder(tmp_path, "fencing")
+    cfg = TransferConfig(sport="fencing", source=str(path), worlds=4, iterations=3, seed=2, checkpoint_every=1,
+                         schedule=TransferSchedule("e2e"), ppo=PPO_TINY, pool=POOL)
+    transfer(cfg, tmp_path / "straight")
+    transfer(dataclasses.replace(cfg, iterations=2), tmp_path / "resumed")
+    transfer(cfg, tmp_path / "resumed", resume=True)
+    for seat in ("red", "blue"):
+        a, b = (torch.load(tmp_path / r / "checkpoints" / f"player_{seat}.pt", weights_only=True)["state_dict"]
+                for r in ("straight", "resumed"))
+        assert _same(a, b), seat
+
+
+def test_bad_pool_settings_fail_before_any_work(tmp_path):
+    path, _ = _decoder(tmp_path, "boxing")
+    base = TransferConfig(sport="boxing", source=str(path), worlds=4, pool=POOL)
+    with pytest.raises(WarpduelError, match="one policy per player"):
+        dataclasses.replace(base, shared_policy=True).validate()
+    with pytest.raises(WarpduelError, match="at least 2 worlds"):
+        dataclasses.replace(base, worlds=1).validate()
+    with pytest.raises(WarpduelError, match="pool.fraction"):
+        dataclasses.replace(base, pool=PoolConfig(size=2, fraction=0.0)).validate()
+    with pytest.raises(WarpduelError, match="pool.size"):
+        dataclasses.replace(base, pool=PoolConfig(size=-1)).validate()
+    TransferConfig(sport="boxing", source=str(path), worlds=1).validate()  # no pool: one world is fine
+
+
+def test_cli_pool_size_with_shared_policy_is_a_one_line_error(tmp_path):
+    from tests.test_transfer import _cli
+
+    path, _ = _decoder(tmp_path, "boxing")
+    res = _cli("--from", str(path), "--pool-size", "2", "--shared-policy", "--run-dir", str(tmp_path / "r"))
+    assert res.returncode == 2 and "needs one policy per player" in res.stderr and "Traceback" not in res.stderr
+    assert not (tmp_path / "r").exists()
