@@ -29,7 +29,8 @@ def summarize(bouts: list[dict]) -> dict:
         # share of bouts that ended for each reason; one bout can end for two (a fall on the last step)
         "ended_by": {k: v / n for k, v in sorted(reasons.items())},
         "mean_bout_s": minutes * 60.0 / max(n, 1),
-        "damage_per_minute": damage / max(minutes, 1e-9),  # both players together
+        # both players together; fencing touches carry contact forces too, but no damage
+        "damage_per_minute": damage / max(minutes, 1e-9) if first.get("sport") == "boxing" else None,
         "touches_per_bout": touches / max(n, 1),
         "falls_per_bout": sum(sum(b["fell"]) for b in bouts) / max(n, 1),
         # did they meet: the closest the two roots came, and the share of bouts they came within 1.5 m
