@@ -49,6 +49,19 @@ def test_worlds_split_and_snapshots_stay_frozen(tmp_path):
     live = trainer.pool.players[0].state_dict()
     assert any(_same(live, s) for s in trainer.pool.snapshots[0])
     assert all(not p.requires_grad for p in trainer.pool.players[0].parameters())
+    for side in ("red", "blue"):
+        assert 0 <= m[f"{side}/vs_pool_win_rate"] + m[f"{side}/vs_pool_loss_rate"] <= 1
+
+    # results are booked for the learner of each pool world: world 0 is red's, world 1 blue's
+    pool = trainer.pool
+    pool.take_results()
+    obs = torch.zeros(4, 2, env.obs_dim)
+    pool.record(obs, torch.tensor([True, True, False, True]), torch.tensor([0, 0, -1, 1]))
+    pool.record(obs, torch.tensor([True, True, False, False]), torch.tensor([1, 2, -1, -1]))
+    r = pool.take_results()
+    assert (r["red/vs_pool_episodes"], r["red/vs_pool_wins"], r["red/vs_pool_losses"]) == (2, 1, 1)
+    assert (r["blue/vs_pool_episodes"], r["blue/vs_pool_wins"], r["blue/vs_pool_losses"]) == (2, 0, 1)
+    assert pool.take_results()["red/vs_pool_episodes"] == 0
 
 
 def test_resume_with_a_pool_is_exact(tmp_path):

@@ -20,6 +20,8 @@ PANELS = (
     ("damage dealt per bout", ("damage_dealt_p0", "damage_dealt_p1")),
     ("touches per bout", ("touches_p0", "touches_p1")),
     ("bout outcomes", ("win_p0", "win_p1", "draw")),
+    ("learner vs past opponents (pool)", ("red/vs_pool_win_rate", "blue/vs_pool_win_rate",
+                                          "red/vs_pool_loss_rate", "blue/vs_pool_loss_rate")),
     ("falls / stuck / out of arena", ("falls", "stuck", "out_of_arena")),
     ("decoder frozen (schedule)", ("red/decoder_frozen", "shared/decoder_frozen")),
 )

@@ -63,6 +63,7 @@ class OpponentPool:
         self.active = [-1, -1]  # which snapshot each player holds (-1: none loaded yet)
         self.omega = [p.initial_state(self.k, self.device) for p in self.players]
         self.obs = [obs0[self.snapshot_worlds(p), p].clone() for p in (0, 1)]
+        self._results = torch.zeros(2, 3, device=self.device)  # per learner: episodes, wins, losses
 
     # worlds -------------------------------------------------------------------------------------
     def snapshot_worlds(self, player: int) -> slice:
@@ -99,11 +100,24 @@ class OpponentPool:
             actions[self.snapshot_worlds(p), p] = out.actions
             self._omega_hat.append(out.omega_hat)
 
-    def record(self, obs: torch.Tensor, done: torch.Tensor) -> None:
+    def record(self, obs: torch.Tensor, done: torch.Tensor, winner: torch.Tensor) -> None:
+        """After an env step: the snapshots' next observations and ω̂, and how the episodes that
+        ended in pool worlds went for their learner (``winner`` (E,): 0 red, 1 blue, else none)."""
         for p, player in enumerate(self.players):
             w = self.snapshot_worlds(p)
             self.omega[p] = player.reset_state(self._omega_hat[p], done[w])
             self.obs[p] = obs[w, p].clone()
+            learner = 1 - p  # the learner of the worlds where p is a snapshot
+            d, won = done[w], winner[w].to(torch.long)
+            self._results[learner, 0] += d.sum()
+            self._results[learner, 1] += (d & (won == learner)).sum()
+            self._results[learner, 2] += (d & (won == p)).sum()
+
+    def take_results(self) -> dict[str, float]:
+        """Sums since the last call, per learner: episodes against a snapshot, wins, losses."""
+        r, self._results = self._results.cpu(), torch.zeros_like(self._results)
+        return {f"{side}/vs_pool_{k}": float(r[i, j]) for i, side in enumerate(("red", "blue"))
+                for j, k in enumerate(("episodes", "wins", "losses"))}
 
     # checkpoints --------------------------------------------------------------------------------
     def state_dict(self) -> dict[str, Any]:

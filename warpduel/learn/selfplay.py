@@ -111,7 +111,7 @@ class SelfPlayTrainer:
                 c.record(t, seat.pick(obs), seat.pick(reward), seat.pick_flags(terminated),
                          seat.pick_flags(truncated), seat.pick(info["final_obs"]))
             if self.pool is not None:
-                self.pool.record(obs, terminated | truncated)
+                self.pool.record(obs, terminated | truncated, info["winner"])
         metrics: dict[str, float] = {}
         for name, c, buf, ppo, phase in zip(self.names(), self.collectors, self.buffers, self.ppos, phases):
             stats = c.finish()
@@ -126,6 +126,13 @@ class SelfPlayTrainer:
         metrics["iteration"] = float(self.iteration)
         if self.pool is not None:
             metrics["pool_snapshots"] = float(len(self.pool.snapshots[0]))
+            # does each learner beat its opponent's past selves? (rates of the episodes that ended)
+            sums = self.comm.reduce_metrics({}, sums=self.pool.take_results())
+            for side in SEAT_NAMES:
+                n = max(sums[f"{side}/vs_pool_episodes"], 1.0)
+                metrics[f"{side}/vs_pool_episodes"] = sums[f"{side}/vs_pool_episodes"]
+                metrics[f"{side}/vs_pool_win_rate"] = sums[f"{side}/vs_pool_wins"] / n
+                metrics[f"{side}/vs_pool_loss_rate"] = sums[f"{side}/vs_pool_losses"] / n
         return metrics
 
     # ------------------------------------------------------------------ checkpoints
