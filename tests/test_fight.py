@@ -253,6 +253,18 @@ def test_start_distance_drills_start_closer():
     assert all(b.closest_m > 3.5 for b in official.bouts)
 
 
+def test_a_fencing_touch_counts_once(monkeypatch):
+    """The shipped red fencer wins from 1.5 m by a thrust whose blade stays on target for the
+    whole 0.3 s counter-touch window: one touch on the scoreboard, not one per control step."""
+    from warpduel.bout import shipped_policy
+
+    monkeypatch.delenv("WARPDUEL_POLICY_DIR", raising=False)
+    players = [load_player(str(shipped_policy("fencing", side)), "fencing") for side in ("red", "blue")]
+    bout = run_bouts("fencing", players, [(0, 1)], duration=3.0, seed=0, start_distance=1.5).bouts[0]
+    assert bout.winner == "red" and "touch" in bout.reasons, bout
+    assert len(bout.touches[0]) == 1 and bout.touches[1] == []
+
+
 def test_recording_keeps_the_last_state_of_a_finished_bout():
     """The env restarts finished worlds inside step() during training; a bout's recording must
     still end on the state the bout ended in (a knock-down), not on a fresh start."""

@@ -284,6 +284,7 @@ def _play(env, sport, players, pairs, groups, duration, seed, record, dev, gen, 
     touches = [[[], []] for _ in range(E)]
     fell = np.zeros((E, 2), bool)
     closest = _root_distance(world, E)
+    prev_contact = np.zeros((E, 2), bool)
     views = world.torch_views()
     frames, forces, events = [], [], []
     if record:
@@ -303,7 +304,10 @@ def _play(env, sport, players, pairs, groups, duration, seed, record, dev, gen, 
                 a, g[3] = out.actions, out.omega_hat
             actions[idx, side] = a
         obs, _, term, trunc, info = env.step(actions)
-        touch = info["touch"].cpu().numpy().astype(bool)
+        contact = info["touch"].cpu().numpy().astype(bool)
+        # a touch is the first step of a valid contact: a fencer's blade resting on the target for
+        # the 0.3 s counter-touch window is one touch, not ten (boxing's cool-down already spaces them)
+        touch, prev_contact = contact & ~prev_contact, contact
         dmg = info["damage"].cpu().numpy().astype(np.float64)
         force = views["strike_force"].cpu().numpy().reshape(E, 2).astype(np.float64)
         fin = (term | trunc).cpu().numpy().astype(bool)
