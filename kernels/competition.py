@@ -33,7 +33,7 @@ TERM_NAMES = ("r_match", "r_close", "r_facing", "r_energy", "penalty")
 # per player, per step (``step_stats``) and summed per episode (``ep_stats``)
 S_DEALT = wp.constant(0)  # damage dealt (boxing: clipped force of scoring touches; fencing: same, info only)
 S_RECEIVED = wp.constant(1)
-S_TOUCHES = wp.constant(2)  # scoring touches (boxing) / valid touches (fencing)
+S_TOUCHES = wp.constant(2)  # scoring touches (boxing) / a fencer's first valid touch, counter-touch included (fencing)
 S_FALL = wp.constant(3)
 S_STUCK = wp.constant(4)
 S_OUT = wp.constant(5)  # near the ropes too long is S_STUCK; S_OUT is leaving the piste

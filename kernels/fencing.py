@@ -95,7 +95,9 @@ def fencing_judge(
         game[e, G_TRIGGER] = 1
     if t1:
         game[e, G_TRIGGER + 1] = 1
-    result, first0, first1 = fencing_decide(t0, t1, n, game[e, G_FIRST], game[e, G_FIRST + 1], window_steps)
+    before0 = game[e, G_FIRST]
+    before1 = game[e, G_FIRST + 1]
+    result, first0, first1 = fencing_decide(t0, t1, n, before0, before1, window_steps)
     game[e, G_FIRST] = first0
     game[e, G_FIRST + 1] = first1
 
@@ -120,7 +122,10 @@ def fencing_judge(
         dealt = wp.where(hit, wp.min(strike_force[row], force_clip), 0.0)
         step_stats[row, S_DEALT] = dealt
         step_stats[row, S_RECEIVED] = wp.where(got, wp.min(strike_force[r0 + 1 - p], force_clip), 0.0)
-        step_stats[row, S_TOUCHES] = wp.where(hit, 1.0, 0.0)
+        # a fencer's touch is its first valid one, counter-touches included (a blade held on
+        # target through the counter-touch window is one touch, not one per step)
+        registered = hit and wp.where(p == 0, before0, before1) < 0
+        step_stats[row, S_TOUCHES] = wp.where(registered, 1.0, 0.0)
         step_stats[row, S_FALL] = wp.where(fell, 1.0, 0.0)
         step_stats[row, S_STUCK] = 0.0
         step_stats[row, S_OUT] = wp.where(out, 1.0, 0.0)

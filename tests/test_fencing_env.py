@@ -255,7 +255,7 @@ def test_scripted_thrust_wins_the_bout(env):
     np.testing.assert_allclose(info["reward_terms"][0, :, K.T_MATCH].numpy(), [1.0, -1.0])
     assert env._steps.numpy().tolist() == [0, n, n] and (env.obs_t[0, :, -2:] == 0).all()  # world 0 restarted
     stats = env.consume_stats()
-    assert stats["episodes"] == 1 and stats["win_p0"] == 1 and stats["r_match_p0"] == 1.0 and stats["touches_p0"] >= 1
+    assert stats["episodes"] == 1 and stats["win_p0"] == 1 and stats["r_match_p0"] == 1.0 and stats["touches_p0"] == 1
 
 
 def test_out_of_piste_terminates_only_that_world(env):
