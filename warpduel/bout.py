@@ -283,12 +283,13 @@ def _play(env, sport, players, pairs, groups, duration, seed, record, dev, gen, 
     damage = np.zeros((E, 2))
     touches = [[[], []] for _ in range(E)]
     fell = np.zeros((E, 2), bool)
-    closest = _root_distance(world, E)
+    poses = world.link_poses()
+    closest = _root_distance(poses)
     prev_contact = np.zeros((E, 2), bool)
     views = world.torch_views()
     frames, forces, events = [], [], []
     if record:
-        frames.append(world.link_poses()[0].copy())
+        frames.append(poses[0].copy())
         forces.append(np.zeros(2, np.float32))
     dt = float(env.dt)
     for t in range(1, max_steps + 1):
@@ -316,7 +317,8 @@ def _play(env, sport, players, pairs, groups, duration, seed, record, dev, gen, 
         pen = info["reward_terms"][..., 4].cpu().numpy() if "reward_terms" in info else np.zeros((E, 2))
         live = ~done
         damage[live] += dmg[live]
-        closest[live] = np.minimum(closest[live], _root_distance(world, E)[live])
+        poses = world.link_poses()  # one host copy per step: closest approach and the recording
+        closest[live] = np.minimum(closest[live], _root_distance(poses)[live])
         for e, p in zip(*np.nonzero(touch & live[:, None])):  # touches are rare: a short list
             touches[e][p].append(round(t * dt, 6))
             if record and e == 0:
@@ -331,7 +333,7 @@ def _play(env, sport, players, pairs, groups, duration, seed, record, dev, gen, 
         penalised = pen != 0
         fell[fall] = np.where(penalised[fall].any(axis=1, keepdims=True), penalised[fall], True)
         if record and live[0]:  # the finishing step too: no auto-reset has moved world 0 away
-            frames.append(world.link_poses()[0].copy())
+            frames.append(poses[0].copy())
             forces.append(force[0].astype(np.float32))
         # ω̂ back to uniform where an episode ended (later episodes are ignored, but keep it sane)
         fin_t = torch.as_tensor(fin, device=dev)
@@ -361,9 +363,9 @@ def _play(env, sport, players, pairs, groups, duration, seed, record, dev, gen, 
                      Path(world.sport.character_path()), Path(world.sport.arena_path()))
 
 
-def _root_distance(world, E: int) -> np.ndarray:
-    """(E,) horizontal distance between the two players' root links, as the export shows them."""
-    root = world.link_poses()[:, :, 0, :2].astype(np.float64)  # (E, 2, xy)
+def _root_distance(poses: np.ndarray) -> np.ndarray:
+    """(E,) horizontal distance between the two players' root links of ``world.link_poses()``."""
+    root = poses[:, :, 0, :2].astype(np.float64)  # (E, 2, xy)
     return np.hypot(*(root[:, 1] - root[:, 0]).T)
 
 
