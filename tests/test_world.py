@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import torch
 import warp as wp
 
 from tests.conftest import PUNCH_DISTANCE, THRUST_DISTANCE
@@ -172,22 +173,64 @@ def test_fall_flag_set_only_for_the_fallen_player(boxing_world):
     assert fallen.tolist() == [[0, 0], [0, 1]]
 
 
-def test_mujoco_c_solver_matches_mujoco_warp_for_one_world():
-    """sim.cpu_solver = "mujoco-c" (one CPU bout) simulates what MuJoCo-Warp does: same strike."""
+def test_mujoco_c_solver_matches_mujoco_warp():
+    """sim.cpu_solver = "mujoco-c" (every CPU world on MuJoCo's C library) simulates what
+    MuJoCo-Warp does: the same strike in world 0, the same stance in world 1."""
     import dataclasses
 
     from warpduel.config import SimConfig
     from warpduel.errors import WarpduelError
 
     sport = dataclasses.replace(BOXING, start_distance=PUNCH_DISTANCE)
-    worlds = {s: DuelWorld(WorldConfig(sport=sport, worlds=1, players=2, seed=1, sim=SimConfig(cpu_solver=s)),
+    worlds = {s: DuelWorld(WorldConfig(sport=sport, worlds=2, players=2, seed=1, sim=SimConfig(cpu_solver=s)),
                            device="cpu") for s in ("mujoco-warp", "mujoco-c")}
+    assert worlds["mujoco-c"].batch is not None and worlds["mujoco-warp"].batch is None
     peaks = {s: _strike(w, "l", lateral_offset=0.21, steps=20) for s, w in worlds.items()}
-    assert peaks["mujoco-c"][0, 0] > 1.0 and peaks["mujoco-c"][0, 1] == 0.0
+    assert peaks["mujoco-c"][0, 0] > 1.0 and np.all(peaks["mujoco-c"][1] == 0.0)
     np.testing.assert_allclose(peaks["mujoco-c"], peaks["mujoco-warp"], rtol=1e-3)
     np.testing.assert_allclose(worlds["mujoco-c"].state_0.body_q.numpy(),
                                worlds["mujoco-warp"].state_0.body_q.numpy(), atol=1e-3)
-    with pytest.raises(WarpduelError, match="one world"):
-        DuelWorld(WorldConfig(sport=sport, worlds=2, players=2, sim=SimConfig(cpu_solver="mujoco-c")), device="cpu")
+    np.testing.assert_allclose(worlds["mujoco-c"].body_state.numpy(),
+                               worlds["mujoco-warp"].body_state.numpy(), atol=2e-2)
     with pytest.raises(WarpduelError, match="cpu_solver"):
         SimConfig(cpu_solver="bullet").validate()
+    with pytest.raises(WarpduelError, match="cpu_threads"):
+        SimConfig(cpu_threads=-1).validate()
+
+
+def _random_steps(world, rng, steps):
+    for _ in range(steps):
+        world.step(rng.normal(0.0, 0.4, size=world.actions.shape).astype(np.float32))
+
+
+def test_mujoco_c_is_the_same_on_any_thread_count_and_resumes_bit_for_bit():
+    """MuJoCo's rollout threads pick worlds in any order: results must not depend on it, and a
+    world's saved state (float64 physics state + solver warm start) continues exactly."""
+    from warpduel.config import SimConfig
+
+    def make(threads):
+        return DuelWorld(WorldConfig(sport=BOXING, worlds=3, players=2, seed=2, sim=SimConfig(cpu_threads=threads)),
+                         device="cpu")
+
+    one, two = make(1), make(2)
+    assert (one.batch.threads, two.batch.threads) == (1, 2)
+    for world in (one, two):
+        rng = np.random.default_rng(5)
+        _random_steps(world, rng, 8)
+        q, qd = world.default_joint_state()
+        world.reset(np.array([False, True, False]), q, qd)  # a masked reset mid-way
+        _random_steps(world, rng, 8)
+    for name in ("body_q", "body_qd", "joint_q"):
+        np.testing.assert_array_equal(getattr(one.state_0, name).numpy(), getattr(two.state_0, name).numpy())
+    np.testing.assert_array_equal(one.body_state.numpy(), two.body_state.numpy())
+    assert np.any(one.state_0.joint_q.numpy() != make(1).state_0.joint_q.numpy())  # it moved
+
+    saved = one.state_dict()
+    assert saved["mjc_state"].dtype == torch.float64
+    resumed = make(2)
+    resumed.load_state_dict(saved)
+    for world in (one, resumed):
+        _random_steps(world, np.random.default_rng(9), 6)
+    np.testing.assert_array_equal(one.batch.state, resumed.batch.state)  # float64: warm start matters at 1e-15
+    np.testing.assert_array_equal(one.state_0.body_q.numpy(), resumed.state_0.body_q.numpy())
+    np.testing.assert_array_equal(one.strike_force.numpy(), resumed.strike_force.numpy())

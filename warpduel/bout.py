@@ -245,12 +245,7 @@ def run_bouts(sport: str, players: list[Player], pairs: list[tuple[int, int]], *
     torch.manual_seed(seed)
     dev = torch.device(device)
     if env is None:
-        from warpduel.config import SimConfig
-
-        # One bout on the CPU (what `fight` runs first): MuJoCo's C library, ~8x MuJoCo-Warp's CPU kernels
-        sim = SimConfig(cpu_solver="mujoco-c") if E == 1 and dev.type == "cpu" else None
-        env = make_competition_env(sport, E, device=device, seed=seed, config=rules,
-                                   sim=sim)
+        env = make_competition_env(sport, E, device=device, seed=seed, config=rules)
     max_steps = env.steps_of(duration) + 2  # the env truncates at duration; a margin for safety
     gen = torch.Generator(device=dev)
     gen.manual_seed(int(seed) * 7919 + 17)

@@ -42,10 +42,11 @@ class SimConfig:
     # max over the control step, so that a short impact between two control steps is not missed.
     contact_sample_every: int = 1
     action_range: float = 3.0  # rad, around the rest pose
-    # "mujoco-c": MuJoCo's C library instead of MuJoCo-Warp's CPU kernels, ~8x faster for one
-    # world on the CPU (same algorithm: strike forces agree to 1e-5). Newton runs it for
-    # single-world models only, so it is an option for one CPU bout, not for training.
-    cpu_solver: str = "mujoco-warp"
+    # Physics on a CPU device: "mujoco-c" steps every world with MuJoCo's C library in MuJoCo's
+    # threaded rollout (warpduel.mujoco_c, ~10x MuJoCo-Warp's CPU kernels, the same algorithm);
+    # "mujoco-warp" runs MuJoCo-Warp's kernels on the CPU. GPUs always run MuJoCo-Warp.
+    cpu_solver: str = "mujoco-c"
+    cpu_threads: int = 0  # threads of MuJoCo's rollout for "mujoco-c"; 0 = one per core (results do not depend on it)
 
     @property
     def substeps(self) -> int:
@@ -70,6 +71,8 @@ class SimConfig:
             raise WarpduelError("sim.contact_sample_every must be at least 1")
         if self.action_range <= 0:
             raise WarpduelError("sim.action_range must be positive")
+        if self.cpu_threads < 0:
+            raise WarpduelError(f"sim.cpu_threads must be 0 (one per core) or more, got {self.cpu_threads}")
         if self.cpu_solver not in CPU_SOLVERS:
             raise WarpduelError(f"sim.cpu_solver must be one of {', '.join(CPU_SOLVERS)}, got {self.cpu_solver!r}")
 

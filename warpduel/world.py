@@ -80,9 +80,6 @@ class DuelWorld:
         self.sport: SportConfig = config.sport
         self.sim: SimConfig = config.sim
         self.device = wp.get_device(device)
-        if config.sim.cpu_solver == "mujoco-c" and (self.device.is_cuda or config.worlds != 1):
-            raise WarpduelError(f'sim.cpu_solver = "mujoco-c" runs one world on the CPU only '
-                                f"(got {config.worlds} worlds on {self.device})")
         self.worlds = config.worlds
         self.players = config.players
         self.rng = np.random.default_rng(config.seed)
@@ -118,11 +115,8 @@ class DuelWorld:
         for p, (pos, yaw) in enumerate(self.start_placements()):
             world.add_builder(player, xform=wp.transform(wp.vec3(*pos), _yaw_quat(yaw)), label_prefix=f"p{p}")
 
-        scene = _new_builder(newton)
-        scene.replicate(world, self.worlds)
-        ground = newton.ModelBuilder.ShapeConfig(mu=self.sport.ground_friction)
-        scene.add_ground_plane(cfg=ground)
-        self.model = scene.finalize(device=self.device)
+        self._world_builder = world
+        self.model = self._scene(newton, self.worlds)
 
         links = player.body_count
         q_start = list(player.joint_q_start) + [player.joint_coord_count]
@@ -163,6 +157,13 @@ class DuelWorld:
         self._limit_upper = wp.array(np.tile(np.asarray(upper, np.float32), self.players), dtype=wp.float32)
         self.joint_limits = (np.asarray(lower, np.float32), np.asarray(upper, np.float32))
 
+    def _scene(self, newton, worlds: int):
+        """The Newton model of ``worlds`` copies of the arena and its players, on one ground."""
+        scene = _new_builder(newton)
+        scene.replicate(self._world_builder, worlds)
+        scene.add_ground_plane(cfg=newton.ModelBuilder.ShapeConfig(mu=self.sport.ground_friction))
+        return scene.finalize(device=self.device)
+
     def start_placements(self) -> list[tuple[tuple[float, float, float], float]]:
         """Nominal (position, yaw) per player: facing each other along X across the centre."""
         if self.players == 1:
@@ -172,20 +173,23 @@ class DuelWorld:
 
     def _build_solver(self, newton) -> None:
         sim = self.sim
-        mujoco_c = sim.cpu_solver == "mujoco-c"
+        self.state_0 = self.model.state()
+        self.state_1 = self.model.state()
+        self.control = self.model.control()
+        newton.eval_fk(self.model, self.model.joint_q, self.model.joint_qd, self.state_0)
+        if self.device.is_cpu and sim.cpu_solver == "mujoco-c":
+            self.solver = None
+            self._build_mujoco_c_batch(newton)
+            return
+        self.batch = None
         self.solver = newton.solvers.SolverMuJoCo(
             self.model,
-            use_mujoco_cpu=mujoco_c,
             use_mujoco_contacts=sim.use_mujoco_contacts,
             njmax=sim.njmax,
             nconmax=sim.nconmax,
             iterations=sim.iterations,
             ls_iterations=sim.ls_iterations,
         )
-        self.state_0 = self.model.state()
-        self.state_1 = self.model.state()
-        self.control = self.model.control()
-        newton.eval_fk(self.model, self.model.joint_q, self.model.joint_qd, self.state_0)
         rigid_max = self.solver.get_max_contact_count() if sim.use_mujoco_contacts else None
         self.collision = newton.CollisionPipeline(self.model, rigid_contact_max=rigid_max, soft_contact_max=0)
         self.contacts = self.collision.contacts()
@@ -193,6 +197,35 @@ class DuelWorld:
             kinds={self.solver.ObservableKind.CONTACT_F}, contacts=self.contacts
         )
         self._build_sensor(newton)
+
+    def _build_mujoco_c_batch(self, newton) -> None:
+        """MuJoCo's C library for every world (warpduel.mujoco_c), sensing the same contacts."""
+        from warpduel.mujoco_c import MujocoCBatch
+
+        template = self._scene(newton, 1)
+        per_player = self._player_builder.shape_count
+        first = int(template.shape_world_start.numpy()[0]) + self._arena_shape_count
+        labels = self._player_builder.shape_label
+
+        def local(role):
+            wanted = set(self.character.role_shapes[role])
+            return [i for i, label in enumerate(labels) if label in wanted]
+
+        def shape(p, i):
+            return first + p * per_player + i
+
+        players = range(self.players)
+        strike_pairs = [(shape(p, s), shape(q, t), p) for p in players for s in local("striker")
+                        for q in players if q != p for t in local("target")]
+        feet = set(local("foot"))
+        ground_shapes = [(shape(p, i), p) for p in players for i in range(per_player) if i not in feet]
+        ground = [i for i, label in enumerate(template.shape_label) if label == "ground_plane"]
+        self.batch = MujocoCBatch(newton, template, self.model, self.sim, self.worlds, self.players,
+                                  strike_pairs, ground_shapes, ground[0])
+        self.striker_shapes, self.target_shapes = self._shape_indices("striker"), self._shape_indices("target")
+        rows = self.worlds * self.players
+        self.strike_force = wp.zeros(rows, dtype=wp.float32)
+        self.fallen = wp.zeros(rows, dtype=wp.int32)
 
     def _shape_indices(self, role: str) -> list[int]:
         """Model shape indices of every player's shapes tagged ``role``, all worlds."""
@@ -347,7 +380,11 @@ class DuelWorld:
     def _control_step(self) -> None:
         self.strike_force.zero_()
         self._apply_actions()
-        self._physics_substeps(with_sensor=True)
+        if self.batch is not None:
+            self.batch.step(self.control.joint_target_q, self.layout.coords_per_world, self.state_0,
+                            self.strike_force, self.fallen)
+        else:
+            self._physics_substeps(with_sensor=True)
         self._compute_body_state()
 
     def _use_graph(self) -> bool:
@@ -383,6 +420,8 @@ class DuelWorld:
                     self._raw_graph = capture.graph
                     return
                 wp.capture_launch(self._raw_graph)
+            elif self.batch is not None:
+                self.batch.step(self.control.joint_target_q, self.layout.coords_per_world, self.state_0)
             else:
                 self._physics_substeps(with_sensor=False)
 
@@ -433,7 +472,10 @@ class DuelWorld:
                       outputs=[self._art_mask, self._solver_mask, self.strike_force, self.fallen])
             self._newton.eval_fk(self.model, self.state_0.joint_q, self.state_0.joint_qd, self.state_0,
                                  mask=self._art_mask)
-            self.solver.reset(self.state_0, world_mask=self._solver_mask, flags=0)
+            if self.batch is not None:
+                self.batch.reset(self._reset_mask.numpy(), self.state_0)
+            else:
+                self.solver.reset(self.state_0, world_mask=self._solver_mask, flags=0)
             self._compute_body_state()
 
     # ------------------------------------------------------------------ checkpoints
@@ -446,6 +488,9 @@ class DuelWorld:
             "body_state": self.body_state, "facing": self.facing,
             "strike_force": self.strike_force, "fallen": self.fallen,
         }
+        if self.batch is not None:
+            for k, a in self.batch.state_dict().items():
+                arrays[k] = wp.array(a, dtype=wp.float64, device="cpu", copy=False)  # views: loading writes through
         data = getattr(self.solver, "mjw_data", None)
         if data is not None:
             arrays["mjw_qacc_warmstart"] = data.qacc_warmstart  # MuJoCo's solver warm start
