@@ -95,11 +95,17 @@ def bench(
     config: Optional[Path] = typer.Option(None, help="TOML file with \\[sim] / \\[sport] overrides."),
     set_: list[str] = typer.Option([], "--set", help="Override one setting, e.g. --set sim.use_mujoco_contacts=false."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object per row instead of a table."),
+    train: bool = typer.Option(False, "--train", help="Instead: a short pretraining and transfer on this device "
+                               "(default 4096 worlds on a GPU, 64 on the CPU); samples/s, the raw step rate "
+                               "measured in the same process, and their ratio."),
+    iterations: int = typer.Option(3, help="--train: timed PPO iterations per stage (one more warms up)."),
 ) -> None:
     """Time the raw Newton control step and the full world step in one run; print both and their ratio.
 
-    raw = the 16 physics substeps of a 30 Hz control step (MuJoCo-Warp); env = the whole world step
-    (actions -> PD targets -> substeps with contact sensing -> body state). ratio = env / raw.
+    raw = the 16 physics substeps of a 30 Hz control step (MuJoCo-Warp on a GPU, MuJoCo's C library
+    on the CPU); env = the whole world step (actions -> PD targets -> substeps with contact sensing
+    -> body state). ratio = env / raw. With --train: pretrain and transfer samples/s instead, with
+    ratio = world control steps/s while training / raw control steps/s.
     """
     import dataclasses
 
@@ -123,6 +129,9 @@ def bench(
         raise WarpduelError("--steps must be positive")
     if players not in (1, 2):
         raise WarpduelError(f"--players must be 1 or 2, got {players}")
+    if train:
+        _bench_train(cfg.sport.name, worlds, device, iterations, cfg.sim, as_json)
+        return
     rows = []
     with console.status("benchmarking…", spinner="dots") if not as_json else _nullcontext():
         for n in counts:
@@ -138,6 +147,29 @@ def bench(
         for r in rows:
             table.add_row(str(r.worlds), f"{r.raw_steps_per_s:,.0f}", f"{r.env_steps_per_s:,.0f}",
                           f"{r.ratio:.3f}", f"{r.build_s:.1f}")
+        console.print(table)
+
+
+def _bench_train(sport: str, worlds: Optional[str], device: str, iterations: int, sim, as_json: bool) -> None:
+    from warpduel.bench_train import bench_training
+
+    if iterations < 1:
+        raise WarpduelError(f"--iterations must be at least 1, got {iterations}")
+    counts = _parse_worlds(worlds or ("4096" if device.startswith("cuda") else "64"))
+    rows = []
+    for n in counts:
+        with console.status(f"training {sport} on {n} worlds…", spinner="dots") if not as_json else _nullcontext():
+            for row in bench_training(sport, n, device, iterations=iterations, sim=sim):
+                rows.append(row)
+                if as_json:
+                    print(json.dumps(row.as_dict()), flush=True)
+    if not as_json:
+        table = Table(title=f"warpduel bench --train — {sport}, {device}, {iterations} timed iterations per stage")
+        for col in ("stage", "worlds", "samples/s", "world steps/s", "raw steps/s", "ratio"):
+            table.add_column(col, justify="right")
+        for r in rows:
+            table.add_row(r.stage, str(r.worlds), f"{r.samples_per_s:,.0f}", f"{r.world_steps_per_s:,.0f}",
+                          f"{r.raw_steps_per_s:,.0f}", f"{r.ratio:.3f}")
         console.print(table)
 
 
