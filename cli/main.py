@@ -27,6 +27,9 @@ err_console = Console(stderr=True)
 from warpduel.cli.motion_cmd import motion_app  # noqa: E402  (sub-commands live in their own modules)
 
 app.add_typer(motion_app, name="motion")
+from warpduel.cli.campaign_cmd import campaign_app  # noqa: E402
+
+app.add_typer(campaign_app, name="campaign")
 from warpduel.cli.fight_cmd import eval_command, fight_command  # noqa: E402
 
 app.command("fight")(fight_command)

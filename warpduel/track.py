@@ -42,7 +42,7 @@ def load_imitation_run(source: str | Path):
     path = _checkpoint_path(Path(source))
     payload = read_checkpoint(path)
     state = payload["state"]
-    if "policy" not in state or "env" not in state or not payload.get("config"):
+    if "policy" not in state or "imitation" not in payload.get("config", {}):
         raise WarpduelError(f"{path}: not a `warpduel pretrain` checkpoint",
                             hint="transfer checkpoints are played with `warpduel fight`")
     cfg = apply_overrides(PretrainConfig(), payload["config"], str(path)).resolved()

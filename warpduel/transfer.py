@@ -65,15 +65,45 @@ class TransferConfig:
 
 
 def resolve_decoder(source: str | Path) -> Path:
-    """``--from`` may name a pretraining run directory, one of its checkpoints, or decoder.pt."""
+    """``--from`` may name a pretraining run directory, one of its checkpoints, or decoder.pt.
+    A checkpoint gives its own decoder (not a sibling decoder.pt of another iteration); a run
+    directory its decoder.pt, or its latest checkpoint's where it has none (a compact campaign store)."""
     p = Path(source)
     if p.is_dir():
-        p = p / "checkpoints" / "decoder.pt"
-    elif p.is_file() and p.name != "decoder.pt" and (p.parent / "decoder.pt").is_file():
-        p = p.parent / "decoder.pt"
+        decoder, latest = p / "checkpoints" / "decoder.pt", p / "checkpoints" / "latest.pt"
+        p = decoder if decoder.is_file() or not latest.is_file() else latest
     if not p.is_file():
         raise WarpduelError(f"{source}: no imitation decoder found", hint="point --from at a pretrain run directory")
-    return p
+    return p if _is_decoder_file(p) else decoder_from_checkpoint(p)
+
+
+def _is_decoder_file(path: Path) -> bool:
+    try:
+        payload = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception:
+        return False
+    return isinstance(payload, dict) and payload.get("format") == DECODER_FORMAT
+
+
+def decoder_from_checkpoint(path: Path) -> Path:
+    """The motor decoder of a pretrain checkpoint, written to a temporary decoder.pt."""
+    import atexit
+    import shutil
+    import tempfile
+
+    from warpduel.character import inspect_character
+    from warpduel.kernels.body_state import body_state_dim
+    from warpduel.track import load_imitation_run
+
+    cfg, state, iteration = load_imitation_run(path)
+    info = inspect_character(sport_config(cfg.sport).character_path())
+    policy_cfg = dataclasses.replace(cfg.policy, body_dim=body_state_dim(len(info.links)), action_dim=info.action_dim)
+    policy = Policy(int(state["obs_norm.mean"].shape[0]), policy_cfg)
+    policy.load_state_dict(state)
+    tmp = Path(tempfile.mkdtemp(prefix="warpduel-decoder-"))
+    atexit.register(shutil.rmtree, tmp, ignore_errors=True)
+    return policy.save_decoder(tmp / "decoder.pt", meta={"sport": cfg.sport, "iteration": iteration,
+                                                         "action_std": policy.cfg.action_std, "checkpoint": str(path)})
 
 
 def read_decoder(path: Path) -> dict:

@@ -132,8 +132,10 @@ def load_checkpoint(
     strict: bool = True,
 ) -> dict[str, Any]:
     """Load each part's state (and the RNG states); returns the payload (iteration, config, ...).
-    ``strict``: every part must be present in the file."""
+    ``strict``: every part must be present in the file — except in a compact campaign checkpoint
+    (warpduel.campaign), which holds only the learners: the other parts keep their fresh state."""
     payload = read_checkpoint(path, map_location)
+    strict = strict and not payload.get("compact", False)
     for name, part in parts.items():
         if name not in payload["state"]:
             if strict:

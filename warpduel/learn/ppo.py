@@ -187,10 +187,13 @@ class PPO:
         self._set_lr(lr)
 
     def state_dict(self) -> dict[str, Any]:
-        return {"optimizer": self.optimizer.state_dict(), "generator": self.generator.get_state()}
+        return {"optimizer": self.optimizer.state_dict(), "generator": self.generator.get_state(), "lr": self.lr}
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
-        self.optimizer.load_state_dict(state["optimizer"])
+        if "optimizer" in state:
+            self.optimizer.load_state_dict(state["optimizer"])
+        else:  # a compact campaign checkpoint (warpduel.campaign): fresh Adam moments, the saved lr
+            self._set_lr(float(state["lr"]))
         self.generator.set_state(state["generator"].cpu())
 
 

@@ -1,0 +1,32 @@
+"""`warpduel campaign`: compact run stores that a training campaign carries across sessions."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+from rich.console import Console
+
+campaign_app = typer.Typer(help="Compact, resumable run stores for a campaign that continues across machines.",
+                           no_args_is_help=True)
+console = Console()
+
+
+@campaign_app.command("pack")
+def pack_command(
+    run_dir: Path = typer.Argument(..., help="A pretrain or transfer run directory with checkpoints/latest.pt."),
+    dest: Path = typer.Argument(..., help="The store to (over)write, e.g. campaign/gpu/boxing-pretrain."),
+    optimizer: bool = typer.Option(False, "--optimizer/--no-optimizer",
+                                   help="Keep Adam's moments too (3x the size; resume is then closer to exact)."),
+) -> None:
+    """Copy a run's config and metrics with a compact latest.pt (policies, normalisers, lr) into DEST.
+
+    `warpduel pretrain|transfer --run-dir DEST --resume` continues it with fresh worlds; `transfer
+    --from DEST` and `track DEST` read it like a run directory.
+    """
+    from warpduel.campaign import pack
+
+    written = pack(run_dir, dest, keep_optimizer=optimizer)
+    total = sum(written.values())
+    console.print(f"packed {run_dir} into {dest}: " + ", ".join(f"{k} {v / 1e6:.1f} MB" for k, v in written.items())
+                  + f" ({total / 1e6:.1f} MB)")

@@ -1,0 +1,71 @@
+"""Compact campaign stores: pack a run, resume it, read its decoder, track it; a checkpoint's own decoder."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import pytest
+import torch
+
+from tests.test_pretrain import _cfg, clip_file  # noqa: F401  (fixture)
+from warpduel.campaign import pack
+from warpduel.errors import WarpduelError
+from warpduel.pretrain import pretrain
+from warpduel.transfer import read_decoder, resolve_decoder
+
+
+@pytest.fixture(scope="module")
+def run(clip_file, tmp_path_factory):  # noqa: F811
+    path = tmp_path_factory.mktemp("runs") / "pre"
+    pretrain(_cfg(clip_file, 3), path)
+    return path
+
+
+def test_pack_keeps_the_learner_and_resume_goes_on_from_it(run, clip_file, tmp_path):  # noqa: F811
+    sizes = pack(run, tmp_path / "store")
+    big = pack(run, tmp_path / "store_adam", keep_optimizer=True)
+    assert set(sizes) >= {"config.toml", "metrics.jsonl", "checkpoints/latest.pt"}
+    assert big["checkpoints/latest.pt"] > 2.5 * sizes["checkpoints/latest.pt"]  # Adam: two moments per weight
+    full = torch.load(run / "checkpoints" / "latest.pt", weights_only=True)
+    small = torch.load(tmp_path / "store" / "checkpoints" / "latest.pt", weights_only=True)
+    assert small["compact"] and sorted(small["state"]) == ["policy", "ppo"]
+    assert "optimizer" not in small["state"]["ppo"] and small["state"]["ppo"]["lr"] == full["state"]["ppo"]["lr"]
+    for k, v in full["state"]["policy"].items():
+        assert torch.equal(small["state"]["policy"][k], v)
+
+    seen = {}
+    result = pretrain(_cfg(clip_file, 5), tmp_path / "store", resume=True,
+                      on_iteration=lambda i, m: seen.setdefault(i, m["lr"]))
+    assert result.iterations == 5 and sorted(seen) == [4, 5]
+    rows = (tmp_path / "store" / "metrics.jsonl").read_text().splitlines()
+    assert len(rows) == 5  # the packed run's 3 rows, then 2 more
+    with pytest.raises(WarpduelError, match="another directory"):
+        pack(run, run)
+    with pytest.raises(WarpduelError, match="not a run directory"):
+        pack(tmp_path / "nothing", tmp_path / "x")
+
+
+def test_a_store_and_a_checkpoint_give_their_own_decoder(run, tmp_path):
+    pack(run, tmp_path / "store")
+    from_store = read_decoder(resolve_decoder(tmp_path / "store"))  # no decoder.pt in a store
+    assert from_store["meta"]["iteration"] == 3
+    first = read_decoder(resolve_decoder(run / "checkpoints" / "iter_000001.pt"))
+    assert first["meta"]["iteration"] == 1  # not the sibling decoder.pt of iteration 3
+    latest = read_decoder(run / "checkpoints" / "decoder.pt")
+    key = next(iter(latest["state_dict"]))
+    assert torch.equal(from_store["state_dict"][key], latest["state_dict"][key])
+    assert not torch.equal(first["state_dict"][key], latest["state_dict"][key])
+
+
+def test_cli_pack_and_track_a_store(run, tmp_path):
+    out = subprocess.run([sys.executable, "-m", "warpduel.cli", "campaign", "pack", str(run), str(tmp_path / "s")],
+                         capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    assert "latest.pt" in out.stdout and (tmp_path / "s" / "checkpoints" / "latest.pt").is_file()
+    out = subprocess.run([sys.executable, "-m", "warpduel.cli", "track", str(tmp_path / "s"), "--worlds", "2",
+                          "--seconds", "0.2", "--device", "cpu", "--json"], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    bad = subprocess.run([sys.executable, "-m", "warpduel.cli", "campaign", "pack", str(tmp_path / "none"),
+                          str(tmp_path / "t")], capture_output=True, text=True)
+    assert bad.returncode != 0 and "Traceback" not in bad.stderr and "not a run directory" in bad.stdout + bad.stderr

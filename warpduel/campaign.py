@@ -1,0 +1,57 @@
+"""Compact run stores for a training campaign that continues across machines and sessions.
+
+``pack`` turns a run directory into a small one that ``--resume`` continues: ``config.toml``, the
+metrics, and a *compact* ``checkpoints/latest.pt`` holding only the learners — policies (weights and
+observation normalisers), PPO's learning rate and minibatch generator, and Adam's moments only when
+asked (they are twice the weights). The worlds, the collectors and the opponent pool start fresh
+on resume: a compact resume is a warm restart of the learning, not a bit-exact continuation
+(``latest.pt`` of a live run stays exact).
+"""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+from warpduel.errors import WarpduelError
+from warpduel.learn.checkpoint import atomic_torch_save, read_checkpoint
+
+RUN_FILES = ("config.toml", "metrics.jsonl", "warm_start.jsonl", "track.json")
+
+
+def compact_payload(payload: dict, keep_optimizer: bool = False) -> dict:
+    """The learner-only part of a checkpoint payload (see the module docstring)."""
+    state = {}
+    for name, part in payload["state"].items():
+        if name.startswith("policy"):
+            state[name] = part
+        elif name.startswith("ppo"):
+            ppo = {k: v for k, v in part.items() if keep_optimizer or k != "optimizer"}
+            if "lr" not in ppo and "optimizer" in part:  # files from before PPO saved its lr
+                ppo["lr"] = float(part["optimizer"]["param_groups"][0]["lr"])
+            state[name] = ppo
+    if not state:
+        raise WarpduelError("the checkpoint holds no policy to keep")
+    return {**payload, "state": state, "compact": True}
+
+
+def pack(run_dir: str | Path, dest: str | Path, *, keep_optimizer: bool = False) -> dict[str, int]:
+    """Write the compact store of ``run_dir`` into ``dest``; returns {file: bytes}."""
+    src, out = Path(run_dir), Path(dest)
+    latest = src / "checkpoints" / "latest.pt"
+    if not (src / "config.toml").is_file() or not latest.is_file():
+        raise WarpduelError(f"{src}: not a run directory with a checkpoint (config.toml, checkpoints/latest.pt)")
+    if out.resolve() == src.resolve():
+        raise WarpduelError("pack into another directory than the run itself")
+    payload = compact_payload(read_checkpoint(latest), keep_optimizer)
+    (out / "checkpoints").mkdir(parents=True, exist_ok=True)
+    for stale in (out / "checkpoints").glob("*.pt"):
+        stale.unlink()
+    written = {}
+    for name in RUN_FILES:
+        if (src / name).is_file():
+            shutil.copyfile(src / name, out / name)
+            written[name] = (out / name).stat().st_size
+    atomic_torch_save(payload, out / "checkpoints" / "latest.pt")
+    written["checkpoints/latest.pt"] = (out / "checkpoints" / "latest.pt").stat().st_size
+    return written
