@@ -11,8 +11,11 @@
 #   --mirror --smooth 0.04 -o .data/boxing_cmu_s04.npz
 # (3.5 H100-minutes on that CMU set stayed at reward 0.01-0.017, the clips' mean-pose level: every episode
 # ends at the 1 s low-reward termination, so start from the built-in clips, where the mean pose earns 0.47.)
-# Minutes per training step come from PRE_MIN / TR_MIN (defaults below); NO_LATEST=1 leaves the
-# resumable latest.pt on the device (fewer, smaller files back).
+# Minutes per training step come from PRE_MIN / TR_MIN (defaults below). Each run resumes, in this
+# order: /tmp/runs/NAME (the machine is still warm: exact), the campaign store campaign/gpu/NAME
+# (tracked in git; a compact warm restart), else it starts fresh; after training it comes back as
+# a compact store under $OUT/campaign/gpu/NAME (copy it over campaign/gpu/ and commit).
+# LATEST=1 also brings back the exact latest.pt in 15 MB parts.
 set -uo pipefail
 OUT=${OUT:-/tmp/out}; R=${RUNS:-/tmp/runs}; mkdir -p "$OUT" "$R"
 W="python3 -P -m warpduel.cli"; DEV=${DEV:-cuda}  # DEV=cpu EXTRA="--worlds 4 ..." tries a stage on the CPU
@@ -24,12 +27,14 @@ bring_back() {  # run dir → $OUT/NAME.tar (config, metrics, summary, log, smal
   for f in "$src"/checkpoints/{decoder,player_red,player_blue,player_shared}.pt; do [ -f "$f" ] && cp "$f" "$tmp/$name/"; done
   python3 bench/run_summary.py "$src" --every ${EVERY:-10} "--keys=${KEYS:-}" 2>&1 | tee "$tmp/$name/summary.jsonl" | tail -4
   tar -C "$tmp" -cf "$OUT/$name.tar" "$name" && rm -f "$OUT/$name.log"
-  [ -z "${NO_LATEST:-}" ] && [ -f "$src/checkpoints/latest.pt" ] && split -b 15M -d "$src/checkpoints/latest.pt" "$OUT/$name.latest.pt.part"
+  [ -f "$src/checkpoints/latest.pt" ] && $W campaign pack "$src" "$OUT/campaign/gpu/$name" | tail -1
+  [ -n "${LATEST:-}" ] && [ -f "$src/checkpoints/latest.pt" ] && split -b 15M -d "$src/checkpoints/latest.pt" "$OUT/$name.latest.pt.part"
   rm -rf "$tmp"
 }
 
 train() {  # KIND SPORT NAME MINUTES ARGS... : start or resume
   local kind=$1 sport=$2 name=$3 minutes=$4; shift 4
+  [ ! -f "$R/$name/config.toml" ] && [ -f "campaign/gpu/$name/config.toml" ] && cp -r "campaign/gpu/$name" "$R/$name"
   local more=(); [ -f "$R/$name/config.toml" ] && more=(--resume)
   timeout $(( ${minutes%.*} * 60 + 150 )) $W "$kind" --sport "$sport" --device "$DEV" --run-dir "$R/$name" \
     --iterations 100000 --time-limit "$minutes" "${more[@]}" "$@" ${EXTRA:-} > "$OUT/$name.log" 2>&1
@@ -38,6 +43,10 @@ train() {  # KIND SPORT NAME MINUTES ARGS... : start or resume
   [ "$kind" = pretrain ] && timeout 120 $W track "$R/$name" --worlds ${TRACK_WORLDS:-1024} --seconds ${TRACK_S:-20} --device "$DEV" --json \
     > "$R/$name/track.json" 2>/dev/null && cat "$R/$name/track.json"
   bring_back "$R/$name" "$name"
+}
+
+src() {  # the pretrain run a transfer starts from: this machine's, else the campaign store
+  if [ -f "$R/$1/config.toml" ]; then echo "$R/$1"; else echo "campaign/gpu/$1"; fi
 }
 
 bouts() {  # SPORT RED BLUE N NAME
@@ -68,8 +77,10 @@ case ${1:-} in
     wait; cat "$OUT/pb.txt" "$OUT/pf.txt"; rm -f "$OUT/pb.txt" "$OUT/pf.txt" ;;
   transfer-pair)
     export KEYS=red/reward_mean,blue/reward_mean
-    train transfer boxing tr_boxing "${TR_MIN:-5}" --from "$R/pre_boxing" --config $TR > "$OUT/tb.txt" &
-    train transfer fencing tr_fencing "${TR_MIN:-5}" --from "$R/pre_fencing" --config $TR > "$OUT/tf.txt" &
+    # opponent pool for both; fencing also trains from closer starts (1-4 m) so the players meet
+    train transfer boxing tr_boxing "${TR_MIN:-5}" --from "$(src pre_boxing)" --config $TR --pool-size 4 > "$OUT/tb.txt" &
+    train transfer fencing tr_fencing "${TR_MIN:-5}" --from "$(src pre_fencing)" --config $TR --pool-size 4 \
+      --set fencing.start_distance_range=2.0 > "$OUT/tf.txt" &
     wait; cat "$OUT/tb.txt" "$OUT/tf.txt"; rm -f "$OUT/tb.txt" "$OUT/tf.txt" ;;
   transfer-bouts)  # transfer-pair, then the bouts stage on its players
     bash "$0" transfer-pair; bash "$0" bouts ;;
