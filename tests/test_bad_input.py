@@ -89,3 +89,21 @@ def test_help_shows_toml_section_names():
     # rich reads "[ppo]" as markup and would print "(, , )" unless the help escapes it
     res = _cli("pretrain", "--help")
     assert res.returncode == 0 and "[ppo]" in res.stdout and "[imitation]" in res.stdout
+
+
+@pytest.mark.parametrize("args, says", [
+    (["fight", "--bouts", "abc"], "--bouts"),
+    (["fight", "--no-such-option"], "No such option"),
+    (["eval"], "Missing argument"),
+])
+def test_usage_errors_through_the_installed_entry_point_are_one_message(args, says):
+    """The console script (not python -m): typer's vendored click must not end in a traceback."""
+    import shutil
+    from pathlib import Path
+
+    exe = Path(sys.executable).with_name("warpduel")
+    exe = str(exe) if exe.exists() else shutil.which("warpduel")
+    assert exe, "the warpduel console script is installed with the package"
+    out = subprocess.run([exe, *args], capture_output=True, text=True)
+    assert out.returncode == 2, (out.returncode, out.stderr)
+    assert says in out.stdout + out.stderr and "Traceback" not in out.stderr
