@@ -69,6 +69,8 @@ def fight_command(
     seed: int = typer.Option(0, help="Seed for start poses and the random baseline."),
     device: Optional[str] = typer.Option(None, help="cpu or cuda:N (default: the GPU when present)."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object per bout."),
+    mixed_physics: bool = typer.Option(False, "--mixed-physics", help="Play players that learnt under different "
+                                       "physics settings anyway (under red's); refused otherwise."),
 ) -> None:
     """Run bouts between two players; print the scoreboard, optionally export USD and a preview."""
     from warpduel.bout import bout_recording, check_duration, check_sport, competition_config, run_bouts
@@ -95,7 +97,7 @@ def fight_command(
     with _bout_progress(f"{sport}: {bouts} bout(s)", duration, enabled=not as_json) as on_step:
         result = run_bouts(sport, players, [(0, 1)] * bouts, duration=duration, seed=seed, device=device,
                            record=export is not None or preview is not None, on_step=on_step,
-                           start_distance=start_distance)
+                           start_distance=start_distance, mixed_physics=mixed_physics)
     if export is not None:
         from warpduel.export.usd_bout import write_bout_usd
 
@@ -149,6 +151,8 @@ def eval_command(
     seed: int = typer.Option(0, help="Seed for start poses and the random baseline."),
     device: Optional[str] = typer.Option(None, help="cpu or cuda:N (default: the GPU when present)."),
     as_json: bool = typer.Option(False, "--json", help="Print the table and ratings as one JSON object."),
+    mixed_physics: bool = typer.Option(False, "--mixed-physics", help="Pit players that learnt under different "
+                                       "physics settings anyway (under the first one's); refused otherwise."),
 ) -> None:
     """Round robin between checkpoints and the baselines (random; imitation-only when shipped):
     W/D/L matrix and Elo with 95% CIs."""
@@ -182,7 +186,8 @@ def eval_command(
     device = _device(device)
     pairs, pairing = round_robin_pairs(len(players), bouts)
     with _bout_progress(f"{len(pairs)} bouts", duration, enabled=not as_json) as on_step:
-        run = run_bouts(sport, players, pairs, duration=duration, seed=seed, device=device, on_step=on_step)
+        run = run_bouts(sport, players, pairs, duration=duration, seed=seed, device=device, on_step=on_step,
+                        mixed_physics=mixed_physics)
     names = [p.name for p in players]
     table = tournament_table(names, run, pairs, pairing)
     elo, low, high = elo_with_intervals(table, seed=seed)

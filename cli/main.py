@@ -105,7 +105,7 @@ def bench(
 ) -> None:
     """Time the raw Newton control step and the full world step in one run; print both and their ratio.
 
-    raw = the 16 physics substeps of a 30 Hz control step (MuJoCo-Warp on a GPU, MuJoCo's C library
+    raw = the physics substeps of a 30 Hz control step (8 at the default 240 Hz) (MuJoCo-Warp on a GPU, MuJoCo's C library
     on the CPU); env = the whole world step (actions -> PD targets -> substeps with contact sensing
     -> body state). ratio = env / raw. With --train: pretrain and transfer samples/s instead, with
     ratio = world control steps/s while training / raw control steps/s.
@@ -144,7 +144,7 @@ def bench(
                 print(json.dumps(row.as_dict()), flush=True)
     if not as_json:
         table = Table(title=f"warpduel bench — {sport}, {players} player(s)/world, {device}, {steps} control steps "
-                              f"(16 substeps each)")
+                              f"({cfg.sim.substeps} substeps each)")
         for col in ("worlds", "raw steps/s", "env steps/s", "ratio", "build s"):
             table.add_column(col, justify="right")
         for r in rows:

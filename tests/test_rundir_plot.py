@@ -27,7 +27,7 @@ def _fake_run(path, iterations=5):
 
 def test_rundir_writes_config_metrics_and_events(tmp_path):
     run = _fake_run(tmp_path / "run")
-    assert "physics_hz = 480" in (run.path / "config.toml").read_text()
+    assert "physics_hz = 240" in (run.path / "config.toml").read_text()
     rows = read_metrics(run.path)
     assert [r["iteration"] for r in rows] == list(range(5))
     assert any(p.name.startswith("events.out.tfevents") for p in (run.path / "tb").iterdir())

@@ -23,6 +23,7 @@ import numpy as np
 import torch
 
 from warpduel.errors import WarpduelError
+from warpduel.config import SimConfig, describe_dynamics_difference, dynamics_of, with_dynamics
 
 RANDOM = "random"
 IMITATION = "imitation"  # the shipped imitation decoder under an untrained task encoder (ω ≈ uniform)
@@ -72,6 +73,7 @@ class Player:
     policy: torch.nn.Module | None = None
     path: str | None = None
     note: str | None = None  # provenance written by ``warpduel.ship --note`` (how it was trained)
+    sim: dict | None = None  # the physics settings its skills were learnt under (None: random)
 
     @property
     def is_random(self) -> bool:
@@ -108,7 +110,7 @@ def imitation_player(sport: str, path: Path | None = None, seed: int = 0) -> Pla
         torch.manual_seed(seed)
         policy = build_player_policy(sport, OBS_DIM[sport], body_dim, ACTION_DIM, path, decoder, "cpu")
     policy.eval()
-    return Player(IMITATION, policy, str(path))
+    return Player(IMITATION, policy, str(path), sim=dynamics_of(decoder.get("meta")))
 
 
 def load_player(spec: str, sport: str, name: str | None = None) -> Player:
@@ -148,7 +150,22 @@ def load_player(spec: str, sport: str, name: str | None = None) -> Player:
         raise WarpduelError(f"{path}: action size {policy.cfg.action_dim}, expected {ACTION_DIM}")
     policy.eval()
     note = (ckpt.get("meta") or {}).get("note")
-    return Player(name or path.stem, policy, str(path), str(note) if note else None)
+    return Player(name or path.stem, policy, str(path), str(note) if note else None, sim=dynamics_of(ckpt.get("meta")))
+
+
+def players_physics(players: list[Player], mixed: bool = False) -> dict | None:
+    """The physics settings the players learnt under (None: all random). Players that learnt
+    under different settings are refused unless ``mixed``: then the first one's settings hold."""
+    learnt = [p for p in players if p.sim is not None]
+    if not learnt:
+        return None
+    first = learnt[0]
+    for p in learnt[1:]:
+        if p.sim != first.sim and not mixed:
+            raise WarpduelError(f"{first.name} and {p.name} learnt under different physics "
+                                f"({describe_dynamics_difference(first.sim, p.sim)})",
+                                hint=f"pass --mixed-physics to play every bout under {first.name}'s")
+    return first.sim
 
 
 @dataclass
@@ -230,10 +247,12 @@ def competition_config(sport: str, duration: float, start_distance: float | None
 
 def run_bouts(sport: str, players: list[Player], pairs: list[tuple[int, int]], *, duration: float | None = None,
               seed: int = 0, device: str = "cpu", record: bool = False, env=None,
-              on_step: Callable[[float], None] | None = None, start_distance: float | None = None) -> RunResult:
+              on_step: Callable[[float], None] | None = None, start_distance: float | None = None,
+              mixed_physics: bool = False) -> RunResult:
     """Play ``len(pairs)`` bouts in parallel worlds; see the module docstring. ``on_step(seconds)``
     is called after every control step with the simulated time (progress bars);
-    ``start_distance`` (m) replaces the official one (drills)."""
+    ``start_distance`` (m) replaces the official one (drills). The worlds simulate the physics the
+    players learnt under (see :func:`players_physics`)."""
     from warpduel.envs.factory import make_competition_env
 
     check_sport(sport)
@@ -244,8 +263,10 @@ def run_bouts(sport: str, players: list[Player], pairs: list[tuple[int, int]], *
     E = len(pairs)
     torch.manual_seed(seed)
     dev = torch.device(device)
+    physics = players_physics(players, mixed_physics)
     if env is None:
-        env = make_competition_env(sport, E, device=device, seed=seed, config=rules)
+        sim = with_dynamics(SimConfig(), physics) if physics else None
+        env = make_competition_env(sport, E, device=device, seed=seed, config=rules, sim=sim)
     max_steps = env.steps_of(duration) + 2  # the env truncates at duration; a margin for safety
     gen = torch.Generator(device=dev)
     gen.manual_seed(int(seed) * 7919 + 17)

@@ -24,13 +24,38 @@ def asset_path(name: str) -> Path:
 
 
 CPU_SOLVERS = ("mujoco-warp", "mujoco-c")
+DYNAMICS_KEYS = ("physics_hz", "control_hz", "iterations", "ls_iterations", "use_mujoco_contacts", "action_range")
+# what files written before the physics settings were recorded (2026-12-16) were trained under
+LEGACY_DYNAMICS = {"physics_hz": 480, "control_hz": 30, "iterations": 100, "ls_iterations": 50,
+                   "use_mujoco_contacts": True, "action_range": 3.0}
+
+
+def dynamics_of(meta: dict | None) -> dict[str, Any]:
+    """The recorded physics settings of a player or decoder file's ``meta`` (legacy if none)."""
+    recorded = (meta or {}).get("sim")
+    return {**LEGACY_DYNAMICS, **recorded} if recorded else dict(LEGACY_DYNAMICS)
+
+
+def describe_dynamics_difference(a: dict, b: dict) -> str:
+    return ", ".join(f"{k} {a[k]} vs {b[k]}" for k in DYNAMICS_KEYS if a.get(k) != b.get(k))
+
+
+def with_dynamics(sim: "SimConfig", dynamics: dict[str, Any]) -> "SimConfig":
+    return dataclasses.replace(sim, **{k: dynamics[k] for k in DYNAMICS_KEYS})
 
 
 @dataclass(frozen=True)
 class SimConfig:
-    """Physics stepping (SPEC: 480 Hz physics, 30 Hz control)."""
+    """Physics stepping (SPEC: 480 Hz physics, 30 Hz control).
 
-    physics_hz: int = 480
+    240 Hz is the default: against SPEC's 480 Hz it keeps open-loop tracking of the built-in clips
+    (0.46 vs 0.47 boxing, 0.50 both fencing), a 10 s stand, the scripted jab's peak force (263 vs
+    271 N) and the lunge's (105 vs 106 N), with no non-finite world, at twice the steps per second;
+    120 Hz loses 16 % of the jab and 27 % of the lunge (docs: README "Physics settings",
+    ``bench/physics_settings.py``). ``--set sim.physics_hz=480`` gives SPEC's rate.
+    """
+
+    physics_hz: int = 240
     control_hz: int = 30
     # MuJoCo-Warp capacities per world: the default njmax overflows with two characters.
     njmax: int = 300
@@ -47,6 +72,10 @@ class SimConfig:
     # "mujoco-warp" runs MuJoCo-Warp's kernels on the CPU. GPUs always run MuJoCo-Warp.
     cpu_solver: str = "mujoco-c"
     cpu_threads: int = 0  # threads of MuJoCo's rollout for "mujoco-c"; 0 = one per core (results do not depend on it)
+
+    def dynamics(self) -> dict[str, Any]:
+        """The settings a policy's motor skills depend on; player and decoder files record them."""
+        return {k: getattr(self, k) for k in DYNAMICS_KEYS}
 
     @property
     def substeps(self) -> int:

@@ -174,6 +174,7 @@ def pretrain(cfg: PretrainConfig, run_dir: str | Path, *, device: str = "cpu", r
         if ctx.rank == 0:
             trainer.save(ckpt_dir / f"iter_{trainer.iteration:06d}.pt", config=config_to_dict(cfg))
             policy.save_decoder(ckpt_dir / "decoder.pt", meta={"sport": cfg.sport, "iteration": trainer.iteration,
+                                                                 "sim": cfg.sim.dynamics(),
                                                                  "action_std": policy.cfg.action_std})
 
     try:

@@ -15,7 +15,7 @@ import torch
 from warpduel.config import SimConfig, load_toml, sport_config
 from warpduel.envs.competition_config import BoxingConfig, FencingConfig
 from warpduel.errors import WarpduelError
-from warpduel.learn.checkpoint import atomic_torch_save
+from warpduel.learn.checkpoint import FORMAT as CHECKPOINT_FORMAT, atomic_torch_save
 from warpduel.learn.config import PPOConfig
 from warpduel.learn.loop import latest_checkpoint, run_iterations, start_or_resume
 from warpduel.learn.pool import PoolConfig
@@ -74,15 +74,21 @@ def resolve_decoder(source: str | Path) -> Path:
         p = decoder if decoder.is_file() or not latest.is_file() else latest
     if not p.is_file():
         raise WarpduelError(f"{source}: no imitation decoder found", hint="point --from at a pretrain run directory")
-    return p if _is_decoder_file(p) else decoder_from_checkpoint(p)
+    kind = _file_format(p)
+    if kind == DECODER_FORMAT:
+        return p
+    if kind == CHECKPOINT_FORMAT:
+        return decoder_from_checkpoint(p)
+    raise WarpduelError(f"{p}: not a warpduel decoder file or pretrain checkpoint",
+                        hint="point --from at a pretrain run directory or its checkpoints/*.pt")
 
 
-def _is_decoder_file(path: Path) -> bool:
+def _file_format(path: Path) -> str | None:
     try:
         payload = torch.load(path, map_location="cpu", weights_only=True)
     except Exception:
-        return False
-    return isinstance(payload, dict) and payload.get("format") == DECODER_FORMAT
+        return None
+    return payload.get("format") if isinstance(payload, dict) else None
 
 
 def decoder_from_checkpoint(path: Path) -> Path:
@@ -103,6 +109,7 @@ def decoder_from_checkpoint(path: Path) -> Path:
     tmp = Path(tempfile.mkdtemp(prefix="warpduel-decoder-"))
     atexit.register(shutil.rmtree, tmp, ignore_errors=True)
     return policy.save_decoder(tmp / "decoder.pt", meta={"sport": cfg.sport, "iteration": iteration,
+                                                         "sim": cfg.sim.dynamics(),
                                                          "action_std": policy.cfg.action_std, "checkpoint": str(path)})
 
 
@@ -147,6 +154,21 @@ def build_player_policy(sport: str, obs_dim: int, body_dim: int, action_dim: int
     return policy
 
 
+def physics_of_decoder(cfg: TransferConfig, decoder_path: Path, decoder: dict, resume: bool) -> TransferConfig:
+    """Self-play simulates what the motor skills were learnt under: a run left at the default
+    physics takes the decoder's; one set to other physics (or resumed with them) is refused."""
+    from warpduel.config import describe_dynamics_difference, dynamics_of, with_dynamics
+
+    learnt = dynamics_of(decoder.get("meta"))
+    wanted = cfg.sim.dynamics()
+    if learnt == wanted:
+        return cfg
+    if not resume and wanted == SimConfig().dynamics():
+        return dataclasses.replace(cfg, sim=with_dynamics(cfg.sim, learnt))
+    raise WarpduelError(f"{decoder_path}: learnt under other physics than this run ({describe_dynamics_difference(learnt, wanted)})",
+                        hint="leave sim.* at the defaults to take the decoder's, or pretrain under these settings")
+
+
 def config_from_toml(path: Path, base: TransferConfig = TransferConfig()) -> TransferConfig:
     return load_toml(base, path)
 
@@ -174,6 +196,7 @@ def transfer(cfg: TransferConfig, run_dir: str | Path, *, device: str = "cpu", r
     decoder_path = resolve_decoder(cfg.source)
     decoder = read_decoder(decoder_path)
     check_decoder(cfg.sport, decoder_path, decoder)  # before anything is written or simulated
+    cfg = physics_of_decoder(cfg, decoder_path, decoder, resume)
     ctx = init_distributed(device=device)
     comm = Communicator()
     RunDir.check(run_path, resume)
@@ -197,7 +220,8 @@ def transfer(cfg: TransferConfig, run_dir: str | Path, *, device: str = "cpu", r
         if ctx.rank == 0:
             for name, policy in zip(trainer.names(), policies):
                 atomic_torch_save({"format": "warpduel-player-1", "sport": cfg.sport, "obs_dim": env.obs_dim,
-                                   "policy_config": policy.cfg.to_dict(), "state_dict": policy.state_dict()},
+                                   "policy_config": policy.cfg.to_dict(), "state_dict": policy.state_dict(),
+                                   "meta": {"sim": cfg.sim.dynamics()}},
                                   ckpt_dir / f"player_{name}.pt")
 
     try:

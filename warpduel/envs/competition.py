@@ -2,7 +2,7 @@
 
 One env = ``num_envs`` worlds (E) × 2 players of one sport, all state on the device. A step:
 
-    actions (E, 2, 51) → world.step() (16 physics substeps, strike forces, falls, body state)
+    actions (E, 2, 51) → world.step() (physics substeps, strike forces, falls, body state)
       → competition_geometry  per player: r_close, r_facing, r_energy, distance, near-edge flag
       → <sport>_judge         per world: touches, r_match, penalties, episode flags, events
       → finish_step           per world: reward, episode sums, totals for consume_stats()
