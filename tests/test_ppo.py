@@ -271,3 +271,43 @@ def test_large_returns_do_not_starve_the_policy_gradient():
     assert any(not torch.equal(actors[0][n], before[n]) for n in before)  # the actor did move
     for n in before:
         torch.testing.assert_close(actors[1][n], actors[0][n], rtol=1e-3, atol=1e-5)
+
+
+def test_a_diverged_update_stops_before_anything_is_saved(tmp_path):
+    """ppo.lr=inf is refused up front; weights that turn non-finite mid-run stop training with
+    one error, and the checkpoint on disk stays the last good one."""
+    from tests.test_pretrain import TINY_PPO, _standing_clip
+    from warpduel.errors import WarpduelError
+    from warpduel.motion.clip import save_clips
+    from warpduel.pretrain import PretrainConfig, pretrain
+
+    with pytest.raises(WarpduelError, match="ppo.lr must be a finite number"):
+        dataclasses.replace(TINY_PPO, lr=float("inf")).validate()
+    clip = tmp_path / "stand.npz"
+    save_clips(clip, [_standing_clip(seconds=20.0)])
+    cfg = PretrainConfig(sport="boxing", worlds=2, iterations=4, motion=(str(clip),), checkpoint_every=1,
+                         ppo=dataclasses.replace(TINY_PPO, samples_per_iter=8, minibatch_size=8, epochs=1))
+
+    def poison(iteration, metrics):
+        if iteration == 2:  # the next update starts from non-finite weights
+            policy = poison.trainer_policy
+            with torch.no_grad():
+                next(policy.parameters()).fill_(float("nan"))
+
+    import warpduel.learn.ppo as ppo_module
+
+    real_init = ppo_module.Trainer.__init__
+
+    def spy_init(self, env, policy, *args, **kwargs):
+        poison.trainer_policy = policy
+        real_init(self, env, policy, *args, **kwargs)
+
+    ppo_module.Trainer.__init__ = spy_init
+    try:
+        with pytest.raises(WarpduelError, match="diverged"):
+            pretrain(cfg, tmp_path / "run", on_iteration=poison)
+    finally:
+        ppo_module.Trainer.__init__ = real_init
+    saved = torch.load(tmp_path / "run" / "checkpoints" / "latest.pt", weights_only=True)
+    assert saved["iteration"] == 2
+    assert all(torch.isfinite(v).all() for v in saved["state"]["policy"].values() if v.is_floating_point())

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -52,6 +53,10 @@ class PPOConfig:
         return steps
 
     def validate(self) -> None:
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            if isinstance(v, float) and not math.isfinite(v):
+                raise WarpduelError(f"ppo.{f.name} must be a finite number, got {v}")
         if not (0 <= self.gamma <= 1 and 0 <= self.lam <= 1):
             raise WarpduelError("ppo.gamma and ppo.lam must be in [0, 1]")
         if self.clip <= 0 or self.lr <= 0:

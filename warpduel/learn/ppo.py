@@ -19,6 +19,8 @@ from typing import Any
 
 import torch
 
+from warpduel.errors import WarpduelError
+
 from warpduel.learn.checkpoint import load_checkpoint, save_checkpoint
 from warpduel.learn.config import PPOConfig
 from warpduel.learn.distributed import Communicator, rank_seed
@@ -164,6 +166,7 @@ class PPO:
                     sums += torch.stack([policy_loss, value_loss, entropy, kl, clip_frac, grad_norm]).detach().double()
                 n_steps += 1
         policy.eval()
+        self._check_finite(sums, params)
         if obs_moments is not None and getattr(policy, "obs_norm", None) is not None:
             policy.obs_norm.update(comm.all_reduce_moments(obs_moments))
         m = (sums / max(n_steps, 1)).tolist()
@@ -176,6 +179,16 @@ class PPO:
         metrics = comm.reduce_metrics(local)
         metrics.update(lr=self.lr, explained_variance=explained, minibatch_steps=float(n_steps))
         return metrics
+
+    @staticmethod
+    def _check_finite(sums: torch.Tensor, params: list[torch.Tensor]) -> None:
+        """Stop before a diverged update reaches a checkpoint: the last one on disk stays good.
+        One host sync per iteration."""
+        finite = torch.isfinite(sums).all() & torch.stack([torch.isfinite(p).all() for p in params]).all()
+        if not bool(finite):
+            raise WarpduelError("training diverged: a loss, gradient or weight became non-finite in this "
+                                "iteration's PPO update; nothing of it was saved",
+                                hint="the last checkpoint is kept (--resume continues from it); lower ppo.lr")
 
     def _adapt_lr(self, kl: float) -> None:
         cfg = self.cfg
