@@ -150,3 +150,56 @@ def test_experts_start_at_the_mean_pose(clip_file, tmp_path):
     ckpt = torch.load(run / "checkpoints" / "latest.pt", weights_only=True)
     bias = ckpt["state"]["policy"]["decoder.layers.2.bias"]
     assert torch.allclose(bias, pose.expand_as(bias), atol=0.05)  # one small update later
+
+
+@pytest.mark.parametrize("sig", ["SIGTERM", "SIGINT"])
+def test_a_signal_stops_after_a_whole_iteration_and_resume_is_exact(clip_file, tmp_path, sig):
+    """SIGTERM (a scheduler) or Ctrl-C mid-run: the iteration in progress finishes, is saved under
+    its own number, and resuming gives the weights of an uninterrupted run bit for bit."""
+    import signal
+    import time
+
+    args = ["pretrain", "--worlds", "4", "--device", "cpu", "--motion", str(clip_file), "--seed", "3",
+            "--set", "ppo.samples_per_iter=48", "--set", "ppo.minibatch_size=24", "--set", "ppo.epochs=1",
+            "--set", "checkpoint_every=1000"]
+    run = tmp_path / "run"
+    proc = subprocess.Popen([sys.executable, "-m", "warpduel.cli", *args, "--iterations", "100000",
+                             "--run-dir", str(run)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    metrics = run / "metrics.jsonl"
+    deadline = time.time() + 300
+    while time.time() < deadline and not (metrics.is_file() and metrics.read_text().strip()):
+        time.sleep(0.2)
+    proc.send_signal(getattr(signal, sig))
+    _, err = proc.communicate(timeout=300)
+    assert proc.returncode == 130, err
+    assert "stopping after this iteration" in err and "continue with --resume" in err + _
+    done = len(metrics.read_text().splitlines())
+    assert torch.load(run / "checkpoints" / "latest.pt", weights_only=True)["iteration"] == done
+    total = str(done + 2)
+    assert _cli(*args, "--iterations", total, "--run-dir", str(run), "--resume").returncode == 0
+    straight = tmp_path / "straight"
+    assert _cli(*args, "--iterations", total, "--run-dir", str(straight)).returncode == 0
+    a, b = _params(straight), _params(run)
+    for key, value in a["state"]["policy"].items():
+        assert torch.equal(value, b["state"]["policy"][key]), key
+
+
+def test_a_start_that_saved_nothing_leaves_no_dead_end(clip_file, tmp_path):
+    """Failures before the first checkpoint (too few samples per iteration, --iterations 0) leave a
+    directory that a fresh start reuses and --resume explains; a directory with other files is kept."""
+    run = tmp_path / "run"
+    base = ["pretrain", "--worlds", "4", "--device", "cpu", "--motion", str(clip_file), "--run-dir", str(run),
+            "--set", "ppo.minibatch_size=24", "--set", "ppo.epochs=1"]
+    bad = _cli(*base, "--iterations", "1", "--set", "ppo.samples_per_iter=2")
+    assert bad.returncode == 2 and "samples_per_iter" in bad.stderr
+    _cli(*base, "--iterations", "0")
+    resumed = _cli(*base, "--iterations", "1", "--set", "ppo.samples_per_iter=48", "--resume")
+    assert resumed.returncode == 2 and "before its first checkpoint" in resumed.stderr, resumed.stderr
+    fresh = _cli(*base, "--iterations", "1", "--set", "ppo.samples_per_iter=48")
+    assert fresh.returncode == 0, fresh.stderr
+    assert torch.load(run / "checkpoints" / "latest.pt", weights_only=True)["iteration"] == 1
+    other = tmp_path / "mine"
+    other.mkdir()
+    (other / "notes.txt").write_text("keep me")
+    refused = _cli(*base[:-6], "--run-dir", str(other), "--iterations", "1")
+    assert refused.returncode == 2 and "already holds" in refused.stderr and (other / "notes.txt").is_file()

@@ -43,34 +43,44 @@ def run_iterations(trainer, *, total: int, samples_per_iter: int, checkpoint_eve
 
     ``save_latest`` runs on every rank (each keeps its own exploration state); ``save_extra``,
     ``log`` and ``on_iteration`` are given only on rank 0 (pass no-ops / None elsewhere)."""
+    from warpduel.learn.signals import deferred_stop
+
     metrics: dict = {}
     start = time.perf_counter()
-    try:
-        while trainer.iteration < total:
-            t0 = time.perf_counter()
-            metrics = trainer.train_iteration()
-            if device.type == "cuda":
-                torch.cuda.synchronize(device)  # honest samples/s: wait for the queued GPU work
-            metrics["samples"] = float(trainer.iteration * samples_per_iter)
-            metrics["samples_per_s"] = samples_per_iter / (time.perf_counter() - t0)
-            # wall clock of training (not world building / compiling), summed over resumed runs
-            metrics["train_time_s"] = time_offset_s + time.perf_counter() - start
-            extra_metrics(metrics)
-            out_of_time = time_limit_s is not None and _ranks_agree_out_of_time(
-                trainer.comm, time.perf_counter() - start > time_limit_s, device)
-            if trainer.iteration % checkpoint_every == 0 or trainer.iteration == total or out_of_time:
+    whole = True  # False while an iteration is half done (its state must not be saved)
+    with deferred_stop() as stop:
+        try:
+            while trainer.iteration < total:
+                t0 = time.perf_counter()
+                whole = False
+                metrics = trainer.train_iteration()
+                whole = True
+                if device.type == "cuda":
+                    torch.cuda.synchronize(device)  # honest samples/s: wait for the queued GPU work
+                metrics["samples"] = float(trainer.iteration * samples_per_iter)
+                metrics["samples_per_s"] = samples_per_iter / (time.perf_counter() - t0)
+                # wall clock of training (not world building / compiling), summed over resumed runs
+                metrics["train_time_s"] = time_offset_s + time.perf_counter() - start
+                extra_metrics(metrics)
+                late = time_limit_s is not None and time.perf_counter() - start > time_limit_s
+                halt = _ranks_agree_out_of_time(trainer.comm, late or stop.requested, device) \
+                    if time_limit_s is not None or trainer.comm.world_size > 1 or stop.requested else False
+                if trainer.iteration % checkpoint_every == 0 or trainer.iteration == total or halt:
+                    save_latest()
+                    save_extra()
+                if log is not None:
+                    log(trainer.iteration, metrics)
+                if on_iteration is not None:
+                    on_iteration(trainer.iteration, metrics)
+                if halt:
+                    break
+        except KeyboardInterrupt:
+            # A second Ctrl-C mid-iteration: the checkpoint on disk (the last whole one) stays.
+            if whole:
                 save_latest()
-                save_extra()
-            if log is not None:
-                log(trainer.iteration, metrics)
-            if on_iteration is not None:
-                on_iteration(trainer.iteration, metrics)
-            if out_of_time:
-                break
-    except KeyboardInterrupt:
-        # Ctrl-C: keep what was learnt. The iteration in progress is dropped; --resume redoes it.
-        save_latest()
-        raise
+            raise
+        if stop.requested:
+            raise KeyboardInterrupt  # saved above; the CLI says where and how to resume
     return metrics
 
 

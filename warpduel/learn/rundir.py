@@ -12,6 +12,7 @@ import dataclasses
 import json
 import math
 import os
+import shutil
 from pathlib import Path
 from typing import Any
 
@@ -41,6 +42,8 @@ class RunDir:
         self.path = Path(path)
         self.checkpoints = self.path / "checkpoints"
         self.check(self.path, resume)
+        if not resume and self.path.is_dir() and self.is_unstarted(self.path):
+            shutil.rmtree(self.path)  # an earlier start that saved nothing
         self.checkpoints.mkdir(parents=True, exist_ok=True)
         self._writer = None
         if tensorboard:
@@ -50,15 +53,29 @@ class RunDir:
 
     @staticmethod
     def check(path: Path, resume: bool) -> None:
-        """Fail before any work if the directory cannot be used this way; creates nothing."""
+        """Fail before any work if the directory cannot be used this way; creates nothing.
+        A run that never reached its first checkpoint (killed while starting) holds nothing to
+        keep: a fresh start reuses it, and --resume says so."""
         path = Path(path)
         if resume:
             if not (path / "config.toml").is_file():
                 raise WarpduelError(f"{path}: nothing to resume (no config.toml)",
                                     hint="drop --resume to start a new run")
-        elif path.exists() and (not path.is_dir() or any(path.iterdir())):
+            if RunDir.is_unstarted(path):
+                raise WarpduelError(f"{path}: the run stopped before its first checkpoint; nothing was saved",
+                                    hint="start it again without --resume")
+        elif path.exists() and (not path.is_dir() or any(path.iterdir())) and not RunDir.is_unstarted(path):
             raise WarpduelError(f"{path}: run directory already holds a run",
                                 hint="pass --resume to continue it, or choose another --run-dir")
+
+    @staticmethod
+    def is_unstarted(path: Path) -> bool:
+        """Only what a run writes before its first checkpoint (config, empty logs, TensorBoard)."""
+        ours = {"config.toml", "config.toml.tmp", "metrics.jsonl", "warm_start.jsonl", "tb", "checkpoints"}
+        if not path.is_dir() or not set(p.name for p in path.iterdir()) <= ours:
+            return False
+        ckpts = path / "checkpoints"
+        return not (ckpts.is_dir() and any(ckpts.iterdir())) and not _has_rows(path / "metrics.jsonl")
 
     def write_config(self, cfg: Any) -> Path:
         target = self.path / "config.toml"
@@ -91,6 +108,10 @@ class RunDir:
     def close(self) -> None:
         if self._writer is not None:
             self._writer.close()
+
+
+def _has_rows(path: Path) -> bool:
+    return path.is_file() and path.stat().st_size > 0
 
 
 def _plain(v):
