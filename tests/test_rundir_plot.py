@@ -75,3 +75,24 @@ def test_learning_rate_gets_its_own_log_axis(tmp_path):
     assert [ln.get_label() for ln in panel.get_lines()] == ["approx_kl"]
     assert [ln.get_label() for ln in twins[0].get_lines()] == ["lr"]
     assert sorted(t.get_text() for t in panel.get_legend().get_texts()) == ["approx_kl", "lr"]
+
+
+def test_a_second_process_cannot_open_a_run_in_use(tmp_path):
+    import subprocess
+    import sys
+
+    from warpduel.errors import WarpduelError
+    from warpduel.learn.rundir import RunDir
+
+    run = RunDir(tmp_path / "run", tensorboard=False)
+    code = ("import sys; from warpduel.learn.rundir import RunDir\n"
+            "try:\n    RunDir(sys.argv[1], resume=True, tensorboard=False)\n"
+            "except Exception as e:\n    print(e); sys.exit(3)\n")
+    (tmp_path / "run" / "config.toml").write_text("")
+    (tmp_path / "run" / "checkpoints" / "latest.pt").write_bytes(b"saved")
+    other = subprocess.run([sys.executable, "-c", code, str(tmp_path / "run")], capture_output=True, text=True)
+    assert other.returncode == 3 and "in use by pid" in other.stdout, other.stdout + other.stderr
+    run.close()
+    again = subprocess.run([sys.executable, "-c", code, str(tmp_path / "run")], capture_output=True, text=True)
+    assert again.returncode == 0, again.stdout + again.stderr
+    assert WarpduelError  # the message above is a WarpduelError's

@@ -45,6 +45,7 @@ class RunDir:
         if not resume and self.path.is_dir() and self.is_unstarted(self.path):
             shutil.rmtree(self.path)  # an earlier start that saved nothing
         self.checkpoints.mkdir(parents=True, exist_ok=True)
+        self._lock = _lock_run(self.path)
         self._writer = None
         if tensorboard:
             from torch.utils.tensorboard import SummaryWriter
@@ -71,7 +72,7 @@ class RunDir:
     @staticmethod
     def is_unstarted(path: Path) -> bool:
         """Only what a run writes before its first checkpoint (config, empty logs, TensorBoard)."""
-        ours = {"config.toml", "config.toml.tmp", "metrics.jsonl", "warm_start.jsonl", "tb", "checkpoints"}
+        ours = {".lock", "config.toml", "config.toml.tmp", "metrics.jsonl", "warm_start.jsonl", "tb", "checkpoints"}
         if not path.is_dir() or not set(p.name for p in path.iterdir()) <= ours:
             return False
         ckpts = path / "checkpoints"
@@ -108,6 +109,30 @@ class RunDir:
     def close(self) -> None:
         if self._writer is not None:
             self._writer.close()
+        if not self._lock.closed:
+            self._lock.close()  # releases the lock
+
+
+def _lock_run(path: Path):
+    """One process per run directory: a second ``--resume`` of a running run is refused, naming
+    the holder. The OS drops the lock when the holder exits, however it exits."""
+    import fcntl
+    import socket
+
+    f = open(path / ".lock", "a+")
+    try:
+        fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        f.seek(0)
+        holder = f.read().strip() or "another process"
+        f.close()
+        raise WarpduelError(f"{path}: run directory is in use by {holder}",
+                            hint="wait for it to finish, or stop it (Ctrl-C / SIGTERM save a checkpoint)") from None
+    f.seek(0)
+    f.truncate()
+    f.write(f"pid {os.getpid()} on {socket.gethostname()}\n")
+    f.flush()
+    return f
 
 
 def _has_rows(path: Path) -> bool:
