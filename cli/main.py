@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import sys
 from pathlib import Path
@@ -192,6 +193,7 @@ _TIME_LIMIT_HELP = "Stop after the iteration that ends past this many minutes (c
 
 @app.command()
 def pretrain(
+    ctx: typer.Context,
     sport: str = typer.Option("boxing", help="boxing or fencing."),
     motion: list[Path] = typer.Option([], "--motion", help="Motion to imitate: .bvh, .amc, .npz or a directory "
                                       "(repeatable). Default: the sport's built-in clips."),
@@ -213,10 +215,12 @@ def pretrain(
     from warpduel.config import parse_overrides
     from warpduel.pretrain import PretrainConfig, apply_overrides, config_from_toml, pretrain as run_pretrain
 
-    cfg = PretrainConfig(sport=sport, worlds=worlds, iterations=iterations, seed=seed,
-                         motion=tuple(str(m) for m in motion), mirror=mirror)
+    # defaults < --config TOML < the flags given < --set
+    cfg = PretrainConfig()
     if config is not None:
         cfg = config_from_toml(config, cfg)
+    cfg = dataclasses.replace(cfg, **_given(ctx, sport=sport, worlds=worlds, iterations=iterations, seed=seed,
+                                            motion=tuple(str(m) for m in motion), mirror=mirror))
     cfg = apply_overrides(cfg, parse_overrides(set_), "--set")
     if not resume:
         cfg.resolved()  # check values before any simulation starts
@@ -238,6 +242,7 @@ def pretrain(
 
 @app.command()
 def transfer(
+    ctx: typer.Context,
     sport: str = typer.Option("boxing", help="boxing or fencing."),
     source: Optional[Path] = typer.Option(None, "--from", help="The pretrain run (directory, checkpoint or decoder.pt)."),
     worlds: int = typer.Option(4096, help="Simulated bouts (two players each) per process."),
@@ -260,15 +265,20 @@ def transfer(
 ) -> None:
     """Stage 2: reuse the imitation motor decoder; train a task encoder per player by self-play."""
     from warpduel.config import parse_overrides, replace_from_mapping
-    from warpduel.learn.pool import PoolConfig
-    from warpduel.learn.schedule import TransferSchedule
     from warpduel.transfer import TransferConfig, config_from_toml, transfer as run_transfer
 
-    cfg = TransferConfig(sport=sport, source=str(source or ""), worlds=worlds, iterations=iterations, seed=seed,
-                         shared_policy=shared_policy, pool=PoolConfig(size=pool_size),
-                         schedule=TransferSchedule(schedule, enc_only_iters, alternate_every))
+    # defaults < --config TOML < the flags given < --set
+    cfg = TransferConfig()
     if config is not None:
         cfg = config_from_toml(config, cfg)
+    flags = _given(ctx, sport=sport, source=str(source or ""), worlds=worlds, iterations=iterations, seed=seed,
+                   shared_policy=shared_policy)
+    pool = _given(ctx, pool_size=pool_size)
+    plan = _given(ctx, schedule=schedule, enc_only_iters=enc_only_iters, alternate_every=alternate_every)
+    cfg = dataclasses.replace(
+        cfg, **flags,
+        pool=dataclasses.replace(cfg.pool, **{"size": v for v in pool.values()}),
+        schedule=dataclasses.replace(cfg.schedule, **{("mode" if k == "schedule" else k): v for k, v in plan.items()}))
     cfg = replace_from_mapping(cfg, parse_overrides(set_), "--set")
     if not resume:
         cfg.validate()
@@ -282,6 +292,14 @@ def transfer(
         lambda show: run_transfer(cfg, run_dir, device=device, resume=resume, on_iteration=show,
                                   time_limit_s=limit_s))
     console.print(f"done: {result.iterations} iterations in {result.run_dir}")
+
+
+def _given(ctx: typer.Context, **values):
+    """The options the user typed on the command line (not their defaults)."""
+    def typed(name):
+        source = ctx.get_parameter_source(name)
+        return source is not None and source.name not in ("DEFAULT", "DEFAULT_MAP")
+    return {k: v for k, v in values.items() if typed(k)}
 
 
 def _minutes(value: float | None) -> float | None:

@@ -203,3 +203,18 @@ def test_a_start_that_saved_nothing_leaves_no_dead_end(clip_file, tmp_path):
     (other / "notes.txt").write_text("keep me")
     refused = _cli(*base[:-6], "--run-dir", str(other), "--iterations", "1")
     assert refused.returncode == 2 and "already holds" in refused.stderr and (other / "notes.txt").is_file()
+
+
+def test_flags_given_beat_the_config_file_and_set_beats_both(clip_file, tmp_path):
+    """defaults < --config TOML < flags typed < --set (a TOML with iterations = 7 does not beat
+    --iterations 0; what the flags leave alone comes from the file)."""
+    import tomllib
+
+    toml = tmp_path / "c.toml"
+    toml.write_text("iterations = 7\nseed = 11\nworlds = 3\n[ppo]\nepochs = 2\n")
+    common = ["pretrain", "--device", "cpu", "--motion", str(clip_file), "--config", str(toml),
+              "--set", "ppo.samples_per_iter=48", "--set", "warm_start.iterations=0"]
+    assert _cli(*common, "--iterations", "0", "--worlds", "4", "--run-dir", str(tmp_path / "a"),
+                "--set", "seed=12").returncode == 0
+    saved = tomllib.loads((tmp_path / "a" / "config.toml").read_text())
+    assert (saved["iterations"], saved["worlds"], saved["seed"], saved["ppo"]["epochs"]) == (0, 4, 12, 2)

@@ -103,3 +103,19 @@ def test_sport_rules_come_from_the_sport_section(tmp_path):
 def _write(path, text):
     path.write_text(text)
     return path
+
+
+def test_flags_given_beat_the_config_file(tmp_path):
+    import tomllib
+
+    path, _ = _decoder(tmp_path, "fencing")
+    toml = tmp_path / "t.toml"
+    toml.write_text("iterations = 7\nworlds = 3\n[pool]\nsize = 2\nevery = 9\n[schedule]\nenc_only_iters = 5\n")
+    res = _cli("--from", str(path), "--sport", "fencing", "--config", str(toml), "--iterations", "0",
+               "--pool-size", "3", "--alternate-every", "4", "--worlds", "4", "--run-dir", str(tmp_path / "r"),
+               "--device", "cpu", *TINY)
+    assert res.returncode == 0, res.stderr
+    saved = tomllib.loads((tmp_path / "r" / "config.toml").read_text())
+    assert (saved["iterations"], saved["worlds"]) == (0, 4)
+    assert saved["pool"]["size"] == 3 and saved["pool"]["every"] == 9
+    assert saved["schedule"]["enc_only_iters"] == 5 and saved["schedule"]["alternate_every"] == 4
