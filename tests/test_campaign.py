@@ -69,3 +69,20 @@ def test_cli_pack_and_track_a_store(run, tmp_path):
     bad = subprocess.run([sys.executable, "-m", "warpduel.cli", "campaign", "pack", str(tmp_path / "none"),
                           str(tmp_path / "t")], capture_output=True, text=True)
     assert bad.returncode != 0 and "Traceback" not in bad.stderr and "not a run directory" in bad.stdout + bad.stderr
+
+
+def test_shipped_imitation_files_track_and_still_serve_as_decoders(run, tmp_path):
+    from warpduel.bout import imitation_player
+    from warpduel.ship import compact_checkpoint
+    from warpduel.track import evaluate_tracking
+
+    shipped = compact_checkpoint(run, tmp_path / "boxing_imitation.pt", {"note": "test"})
+    a = evaluate_tracking(run, worlds=2, seconds=0.5)
+    b = evaluate_tracking(shipped, worlds=2, seconds=0.5)
+    assert a["iteration"] == b["iteration"] == 3
+    assert abs(a["reward_mean"] - b["reward_mean"]) < 0.05  # float16 weights
+    assert imitation_player("boxing", shipped).sim["physics_hz"] == 240  # and fight's baseline reads it
+    legacy = tmp_path / "legacy.pt"
+    torch.save({k: v for k, v in torch.load(shipped, weights_only=True).items() if k != "imitation_policy"}, legacy)
+    with pytest.raises(WarpduelError, match="without its imitation task encoder"):
+        evaluate_tracking(legacy, worlds=2, seconds=0.5)

@@ -32,15 +32,32 @@ def compact_checkpoint(src: str | Path, dst: str | Path, meta: dict | None = Non
     from warpduel.bout import PLAYER_FORMAT
     from warpduel.policy import DECODER_FORMAT
 
+    from warpduel.learn.checkpoint import FORMAT as CHECKPOINT_FORMAT
+
+    src = Path(src)
+    if src.is_dir():
+        src = src / "checkpoints" / "latest.pt"
     try:
         payload = torch.load(src, map_location="cpu", weights_only=True)
     except Exception as e:
         raise WarpduelError(f"{src}: not a readable checkpoint ({type(e).__name__})") from None
     fmt = payload.get("format") if isinstance(payload, dict) else None
-    if fmt not in (PLAYER_FORMAT, DECODER_FORMAT):
-        raise WarpduelError(f"{src}: neither a player checkpoint nor a decoder.pt")
+    imitation = None
+    if fmt == CHECKPOINT_FORMAT:  # a pretrain checkpoint: its decoder, plus the whole imitation policy
+        from warpduel.transfer import decoder_from_checkpoint
+
+        if "policy" not in payload["state"] or "imitation" not in payload.get("config", {}):
+            raise WarpduelError(f"{src}: not a `warpduel pretrain` checkpoint")
+        imitation = {"config": payload["config"], "iteration": int(payload["iteration"]),
+                     "state_dict": _half(payload["state"]["policy"])}
+        payload = torch.load(decoder_from_checkpoint(src), map_location="cpu", weights_only=True)
+    elif fmt not in (PLAYER_FORMAT, DECODER_FORMAT):
+        raise WarpduelError(f"{src}: neither a player checkpoint, a decoder.pt nor a pretrain checkpoint")
     out = dict(payload)
     out["state_dict"] = _half(payload["state_dict"])
+    if imitation is not None:
+        # `warpduel track` plays it (the decoder alone has no task encoder to follow a reference)
+        out["imitation_policy"] = imitation
     out["meta"] = {**payload.get("meta", {}), **(meta or {}), "compacted": "float16 weights"}
     return atomic_torch_save(out, dst)
 
@@ -50,7 +67,8 @@ def main(argv: list[str]) -> int:
 
     ap = argparse.ArgumentParser(prog="python3 -m warpduel.ship", description="float16 copy of a player or decoder "
                                  "checkpoint for assets/policies/")
-    ap.add_argument("src", help="player_*.pt from `warpduel transfer` or decoder.pt from `warpduel pretrain`")
+    ap.add_argument("src", help="player_*.pt from `warpduel transfer`, or a `warpduel pretrain` run / checkpoint "
+                    "(its decoder plus the whole imitation policy, which `warpduel track` plays), or a decoder.pt")
     ap.add_argument("dst", help="where to write the copy, e.g. assets/policies/fencing_red.pt")
     ap.add_argument("--note", default=None, help="provenance (training time, reward): `warpduel fight` prints it")
     args = ap.parse_args(argv)

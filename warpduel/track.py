@@ -35,11 +35,25 @@ def _checkpoint_path(source: Path) -> Path:
 
 
 def load_imitation_run(source: str | Path):
-    """(PretrainConfig, policy state, iteration) of a pretrain checkpoint."""
+    """(PretrainConfig, policy state, iteration) of a pretrain checkpoint, or of a shipped imitation
+    file (``python3 -m warpduel.ship`` of a pretrain checkpoint: float16 weights, cast back)."""
     from warpduel.learn.checkpoint import read_checkpoint
+    from warpduel.policy import DECODER_FORMAT
     from warpduel.pretrain import PretrainConfig, apply_overrides
 
     path = _checkpoint_path(Path(source))
+    try:
+        raw = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception:
+        raw = None
+    if isinstance(raw, dict) and raw.get("format") == DECODER_FORMAT:
+        if "imitation_policy" not in raw:
+            raise WarpduelError(f"{path}: a motor decoder without its imitation task encoder cannot track",
+                                hint="ship it from the pretrain checkpoint: python3 -m warpduel.ship RUN DST")
+        shipped = raw["imitation_policy"]
+        cfg = apply_overrides(PretrainConfig(), shipped["config"], str(path)).resolved()
+        state = {k: v.float() if v.is_floating_point() else v for k, v in shipped["state_dict"].items()}
+        return cfg, state, int(shipped["iteration"])
     payload = read_checkpoint(path)
     state = payload["state"]
     if "policy" not in state or "imitation" not in payload.get("config", {}):
