@@ -115,22 +115,8 @@ def fight_command(
         for b in result.bouts:
             print(json.dumps({"sport": sport, "seed": seed, "duration_s": duration, **b.as_dict()}), flush=True)
         return
-    table = RichTable(title=f"warpduel fight — {sport}, {bouts} bout(s), seed {seed}")
-    for col in ("bout", "winner", "why", "end s", "red " + ("damage" if sport == "boxing" else "touches"),
-                "blue " + ("damage" if sport == "boxing" else "touches"), "touch times red / blue (s)", "falls",
-                "closest m"):
-        table.add_column(col)
-    for b in result.bouts:
-        score = (lambda p: f"{b.damage[p]:.1f} ({len(b.touches[p])} touches)") if sport == "boxing" else \
-            (lambda p: str(len(b.touches[p])))
-        times = " / ".join(", ".join(f"{t:.2f}" for t in b.touches[p]) or "-" for p in (0, 1))
-        falls = ", ".join(s for s, f in zip(("red", "blue"), b.fell) if f) or "-"
-        table.add_row(str(b.world), b.winner, ", ".join(b.reasons) or "-", f"{b.end_s:.2f}", score(0), score(1),
-                      times, falls, f"{b.closest_m:.2f}")
-    console.print(table)
-    for side, p in zip(("red", "blue"), players):
-        if p.note:
-            console.print(f"{side} {p.name}: {p.note}", style="dim")
+    console.print(scoreboard(sport, result.bouts, bouts, seed))
+    _print_notes(players)
     if bouts > 1:
         r = result.rates()
         console.print(f"red {players[0].name}: {r['red_rate']:.0%} wins, blue {players[1].name}: "
@@ -139,6 +125,38 @@ def fight_command(
         console.print(f"wrote {export}")
     if preview is not None:
         console.print(f"wrote {preview}")
+
+
+def scoreboard(sport: str, bouts_list, bouts: int, seed: int) -> RichTable:
+    """One row per bout, short enough for an 80-column terminal (red : blue in each cell)."""
+    table = RichTable(title=f"warpduel fight — {sport}, {bouts} bout(s), seed {seed}")
+    score_col = "damage N" if sport == "boxing" else "touches"
+    for col in ("bout", "winner", "why", "end s", score_col, "hits at s", "falls", "closest m"):
+        table.add_column(col, no_wrap=col in ("winner", score_col, "end s", "closest m"))
+    for b in bouts_list:
+        n = [len(b.touches[p]) for p in (0, 1)]
+        score = f"{b.damage[0]:.0f}:{b.damage[1]:.0f} ({n[0]}:{n[1]})" if sport == "boxing" else f"{n[0]}:{n[1]}"
+        times = " / ".join(_times(b.touches[p]) for p in (0, 1)) if any(n) else "-"
+        falls = ", ".join(s for s, f in zip(("red", "blue"), b.fell) if f) or "-"
+        table.add_row(str(b.world), b.winner, ", ".join(b.reasons) or "-", f"{b.end_s:.1f}", score, times, falls,
+                      f"{b.closest_m:.2f}")
+    return table
+
+
+def _times(times: list[float], most: int = 3) -> str:
+    shown = ", ".join(f"{t:.1f}" for t in times[:most])
+    return (shown + f" +{len(times) - most}" if len(times) > most else shown) or "-"
+
+
+def _print_notes(players, width: int = 150) -> None:
+    """How the players were trained, once per distinct note, cut to two lines."""
+    notes: dict[str, list[str]] = {}
+    for side, p in zip(("red", "blue"), players):
+        if p.note:
+            notes.setdefault(p.note, []).append(f"{side} {p.name}")
+    for note, who in notes.items():
+        short = note if len(note) <= width else note[:width].rsplit(" ", 1)[0] + " …"
+        console.print(f"{' and '.join(who)}: {short}", style="dim")
 
 
 def eval_command(

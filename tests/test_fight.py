@@ -370,3 +370,20 @@ def test_compact_policies_load_and_act_alike(tmp_path, ckpts):
 
     player = imitation_player("boxing", dec)
     assert player.name == "imitation" and player.policy.obs_dim == OBS_DIM["boxing"]
+
+
+def test_scoreboard_fits_80_columns_one_line_per_bout():
+    from rich.console import Console
+
+    from warpduel.bout import BoutResult
+    from warpduel.cli.fight_cmd import scoreboard
+
+    bouts = [BoutResult(0, "red", "blue", "red", ["fall"], 7.25, 218, [1234.5, 87.0],
+                        [[0.5, 1.25, 2.5, 3.0, 4.5], [2.0]], [False, True], 0.61),
+             BoutResult(1, "red", "blue", "draw", ["time"], 20.0, 600, [0.0, 0.0], [[], []], [False, False], 1.9)]
+    console = Console(width=80, record=True)
+    console.print(scoreboard("boxing", bouts, 2, 0))
+    lines = console.export_text().splitlines()
+    body = [line for line in lines if line.startswith("│")]
+    assert len(body) == 2 and all(len(line) <= 80 for line in lines)
+    assert "1234:87 (5:1)" in body[0] and "+2" in body[0]
