@@ -131,21 +131,16 @@ def scoreboard(sport: str, bouts_list, bouts: int, seed: int) -> RichTable:
     """One row per bout, short enough for an 80-column terminal (red : blue in each cell)."""
     table = RichTable(title=f"warpduel fight — {sport}, {bouts} bout(s), seed {seed}")
     score_col = "damage N" if sport == "boxing" else "touches"
-    for col in ("bout", "winner", "why", "end s", score_col, "hits at s", "falls", "closest m"):
-        table.add_column(col, no_wrap=col in ("winner", score_col, "end s", "closest m"))
+    for col in ("bout", "winner", "why", "end s", score_col, "1st hit s", "falls", "closest m"):
+        table.add_column(col, no_wrap=col in ("winner", score_col, "end s", "1st hit s", "closest m"))
     for b in bouts_list:
         n = [len(b.touches[p]) for p in (0, 1)]
         score = f"{b.damage[0]:.0f}:{b.damage[1]:.0f} ({n[0]}:{n[1]})" if sport == "boxing" else f"{n[0]}:{n[1]}"
-        times = " / ".join(_times(b.touches[p]) for p in (0, 1)) if any(n) else "-"
+        times = " / ".join(f"{b.touches[p][0]:.1f}" if b.touches[p] else "-" for p in (0, 1)) if any(n) else "-"
         falls = ", ".join(s for s, f in zip(("red", "blue"), b.fell) if f) or "-"
         table.add_row(str(b.world), b.winner, ", ".join(b.reasons) or "-", f"{b.end_s:.1f}", score, times, falls,
                       f"{b.closest_m:.2f}")
     return table
-
-
-def _times(times: list[float], most: int = 3) -> str:
-    shown = ", ".join(f"{t:.1f}" for t in times[:most])
-    return (shown + f" +{len(times) - most}" if len(times) > most else shown) or "-"
 
 
 def _print_notes(players, width: int = 150) -> None:

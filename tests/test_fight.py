@@ -386,4 +386,4 @@ def test_scoreboard_fits_80_columns_one_line_per_bout():
     lines = console.export_text().splitlines()
     body = [line for line in lines if line.startswith("│")]
     assert len(body) == 2 and all(len(line) <= 80 for line in lines)
-    assert "1234:87 (5:1)" in body[0] and "+2" in body[0]
+    assert "1234:87 (5:1)" in body[0] and "0.5 / 2.0" in body[0]
