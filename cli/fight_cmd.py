@@ -57,7 +57,8 @@ def fight_command(
                                       "`imitation` (motor skills without tactics) "
                                       "(default: the shipped policy)."),
     blue: Optional[str] = typer.Option(None, help="Blue player, as --red."),
-    export: Optional[Path] = typer.Option(None, help="Write the first bout as USD (.usd, .usda, .usdc)."),
+    export: Optional[Path] = typer.Option(None, help="Write the first bout as USD (.usd, .usda, .usdc) or BVH "
+                                          "(bout.bvh -> bout_red.bvh + bout_blue.bvh, Y-up metres)."),
     skeleton: bool = typer.Option(False, "--skeleton", help="Export players as UsdSkel characters (skeleton, "
                                   "animation, rigidly skinned meshes) instead of one animated Xform per link."),
     preview: Optional[Path] = typer.Option(None, help="Write a preview of the first bout (.png filmstrip, .gif, .mp4)."),
@@ -84,7 +85,9 @@ def fight_command(
     if bouts < 1:
         raise WarpduelError(f"--bouts must be at least 1, got {bouts}")
     if export is not None:
-        check_export_path(export)
+        check_export_path(export, suffixes=(".usd", ".usda", ".usdc", ".bvh"))
+        if skeleton and export.suffix.lower() == ".bvh":
+            raise WarpduelError("--skeleton is for USD exports; a BVH is a skeleton already")
     elif skeleton:
         raise WarpduelError("--skeleton changes the USD export; it needs --export FILE.usd")
     if preview is not None:
@@ -98,10 +101,15 @@ def fight_command(
         result = run_bouts(sport, players, [(0, 1)] * bouts, duration=duration, seed=seed, device=device,
                            record=export is not None or preview is not None, on_step=on_step,
                            start_distance=start_distance, mixed_physics=mixed_physics)
-    if export is not None:
+    written = []
+    if export is not None and export.suffix.lower() == ".bvh":
+        from warpduel.export.bvh_bout import write_bout_bvh
+
+        written += write_bout_bvh(bout_recording(result), export)
+    elif export is not None:
         from warpduel.export.usd_bout import write_bout_usd
 
-        write_bout_usd(bout_recording(result), export, skeleton=skeleton)
+        written.append(write_bout_usd(bout_recording(result), export, skeleton=skeleton))
     if preview is not None:
         from warpduel.export.preview import write_preview
 
@@ -121,8 +129,8 @@ def fight_command(
         r = result.rates()
         console.print(f"red {players[0].name}: {r['red_rate']:.0%} wins, blue {players[1].name}: "
                       f"{r['blue_rate']:.0%} wins, draws {r['draw_rate']:.0%}, no result {r['none_rate']:.0%}")
-    if export is not None:
-        console.print(f"wrote {export}")
+    for path in written:
+        console.print(f"wrote {path}")
     if preview is not None:
         console.print(f"wrote {preview}")
 
