@@ -18,15 +18,16 @@ def pack_command(
     dest: Path = typer.Argument(..., help="The store to (over)write, e.g. campaign/gpu/boxing-pretrain."),
     optimizer: bool = typer.Option(False, "--optimizer/--no-optimizer",
                                    help="Keep Adam's moments too (3x the size; resume is then closer to exact)."),
+    float32: bool = typer.Option(False, "--float32", help="Keep the weights in float32 (twice the size)."),
 ) -> None:
-    """Copy a run's config and metrics with a compact latest.pt (policies, normalisers, lr) into DEST.
+    """Copy a run's config and metrics with a compact latest.pt (float16 policies, normalisers, lr) into DEST.
 
     `warpduel pretrain|transfer --run-dir DEST --resume` continues it with fresh worlds; `transfer
     --from DEST` and `track DEST` read it like a run directory.
     """
     from warpduel.campaign import pack
 
-    written = pack(run_dir, dest, keep_optimizer=optimizer)
+    written = pack(run_dir, dest, keep_optimizer=optimizer, half=not float32)
     total = sum(written.values())
     console.print(f"packed {run_dir} into {dest}: " + ", ".join(f"{k} {v / 1e6:.1f} MB" for k, v in written.items())
                   + f" ({total / 1e6:.1f} MB)")

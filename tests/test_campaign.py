@@ -24,15 +24,20 @@ def run(clip_file, tmp_path_factory):  # noqa: F811
 
 def test_pack_keeps_the_learner_and_resume_goes_on_from_it(run, clip_file, tmp_path):  # noqa: F811
     sizes = pack(run, tmp_path / "store")
-    big = pack(run, tmp_path / "store_adam", keep_optimizer=True)
+    exact = pack(run, tmp_path / "store_fp32", half=False)
+    big = pack(run, tmp_path / "store_adam", keep_optimizer=True, half=False)
     assert set(sizes) >= {"config.toml", "metrics.jsonl", "checkpoints/latest.pt"}
-    assert big["checkpoints/latest.pt"] > 2.5 * sizes["checkpoints/latest.pt"]  # Adam: two moments per weight
+    assert exact["checkpoints/latest.pt"] > 1.8 * sizes["checkpoints/latest.pt"]  # float16 weights
+    assert big["checkpoints/latest.pt"] > 2.5 * exact["checkpoints/latest.pt"]  # Adam: two moments per weight
     full = torch.load(run / "checkpoints" / "latest.pt", weights_only=True)
     small = torch.load(tmp_path / "store" / "checkpoints" / "latest.pt", weights_only=True)
     assert small["compact"] and sorted(small["state"]) == ["policy", "ppo"]
     assert "optimizer" not in small["state"]["ppo"] and small["state"]["ppo"]["lr"] == full["state"]["ppo"]["lr"]
+    fp32 = torch.load(tmp_path / "store_fp32" / "checkpoints" / "latest.pt", weights_only=True)
     for k, v in full["state"]["policy"].items():
-        assert torch.equal(small["state"]["policy"][k], v)
+        assert torch.equal(fp32["state"]["policy"][k], v)
+        if v.is_floating_point():
+            assert torch.allclose(small["state"]["policy"][k].to(v.dtype), v, rtol=1e-3, atol=1e-4), k
 
     seen = {}
     result = pretrain(_cfg(clip_file, 5), tmp_path / "store", resume=True,
@@ -54,7 +59,7 @@ def test_a_store_and_a_checkpoint_give_their_own_decoder(run, tmp_path):
     assert first["meta"]["iteration"] == 1  # not the sibling decoder.pt of iteration 3
     latest = read_decoder(run / "checkpoints" / "decoder.pt")
     key = next(iter(latest["state_dict"]))
-    assert torch.equal(from_store["state_dict"][key], latest["state_dict"][key])
+    assert torch.allclose(from_store["state_dict"][key], latest["state_dict"][key], rtol=1e-3, atol=1e-4)  # fp16 store
     assert not torch.equal(first["state_dict"][key], latest["state_dict"][key])
 
 

@@ -3,7 +3,8 @@
 ``pack`` turns a run directory into a small one that ``--resume`` continues: ``config.toml``, the
 metrics, and a *compact* ``checkpoints/latest.pt`` holding only the learners — policies (weights and
 observation normalisers), PPO's learning rate and minibatch generator, and Adam's moments only when
-asked (they are twice the weights). The worlds, the collectors and the opponent pool start fresh
+asked (they are twice the weights); weights as float16 unless asked (half the file, actions move
+by ~1e-3 rad — a warm restart does not notice). The worlds, the collectors and the opponent pool start fresh
 on resume: a compact resume is a warm restart of the learning, not a bit-exact continuation
 (``latest.pt`` of a live run stays exact).
 """
@@ -19,12 +20,15 @@ from warpduel.learn.checkpoint import atomic_torch_save, read_checkpoint
 RUN_FILES = ("config.toml", "metrics.jsonl", "warm_start.jsonl", "track.json")
 
 
-def compact_payload(payload: dict, keep_optimizer: bool = False) -> dict:
-    """The learner-only part of a checkpoint payload (see the module docstring)."""
+def compact_payload(payload: dict, keep_optimizer: bool = False, half: bool = True) -> dict:
+    """The learner-only part of a checkpoint payload (see the module docstring); ``half`` stores
+    the network weights as float16 (normalisers and log-std stay float32), as shipped players are."""
+    from warpduel.ship import _half
+
     state = {}
     for name, part in payload["state"].items():
         if name.startswith("policy"):
-            state[name] = part
+            state[name] = _half(part) if half else part
         elif name.startswith("ppo"):
             ppo = {k: v for k, v in part.items() if keep_optimizer or k != "optimizer"}
             if "lr" not in ppo and "optimizer" in part:  # files from before PPO saved its lr
@@ -35,7 +39,7 @@ def compact_payload(payload: dict, keep_optimizer: bool = False) -> dict:
     return {**payload, "state": state, "compact": True}
 
 
-def pack(run_dir: str | Path, dest: str | Path, *, keep_optimizer: bool = False) -> dict[str, int]:
+def pack(run_dir: str | Path, dest: str | Path, *, keep_optimizer: bool = False, half: bool = True) -> dict[str, int]:
     """Write the compact store of ``run_dir`` into ``dest``; returns {file: bytes}."""
     src, out = Path(run_dir), Path(dest)
     latest = src / "checkpoints" / "latest.pt"
@@ -43,7 +47,7 @@ def pack(run_dir: str | Path, dest: str | Path, *, keep_optimizer: bool = False)
         raise WarpduelError(f"{src}: not a run directory with a checkpoint (config.toml, checkpoints/latest.pt)")
     if out.resolve() == src.resolve():
         raise WarpduelError("pack into another directory than the run itself")
-    payload = compact_payload(read_checkpoint(latest), keep_optimizer)
+    payload = compact_payload(read_checkpoint(latest), keep_optimizer, half)
     (out / "checkpoints").mkdir(parents=True, exist_ok=True)
     for stale in (out / "checkpoints").glob("*.pt"):
         stale.unlink()
