@@ -67,7 +67,7 @@ def fight_command(
     start_distance: Optional[float] = typer.Option(None, help="Metres between the players at the start, for "
                                                    "drills at close range (default: the sport's official "
                                                    "distance, boxing 2, fencing 4)."),
-    seed: int = typer.Option(0, help="Seed for start poses and the random baseline."),
+    seed: int = typer.Option(0, min=0, max=2**31 - 1, help="Seed for start poses and the random baseline."),
     device: Optional[str] = typer.Option(None, help="cpu or cuda:N (default: the GPU when present)."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object per bout."),
     mixed_physics: bool = typer.Option(False, "--mixed-physics", help="Play players that learnt under different "
@@ -169,7 +169,7 @@ def eval_command(
     bouts: int = typer.Option(10, help="Bouts per pairing (sides swap after half), in parallel worlds."),
     duration: Optional[float] = typer.Option(None, help="Bout length in seconds (default: the sport's official one)."),
     output: Optional[Path] = typer.Option(None, "-o", "--output", help="Plot the table and Elo ratings (.png, .pdf, .svg)."),
-    seed: int = typer.Option(0, help="Seed for start poses and the random baseline."),
+    seed: int = typer.Option(0, min=0, max=2**31 - 1, help="Seed for start poses and the random baseline."),
     device: Optional[str] = typer.Option(None, help="cpu or cuda:N (default: the GPU when present)."),
     as_json: bool = typer.Option(False, "--json", help="Print the table and ratings as one JSON object."),
     mixed_physics: bool = typer.Option(False, "--mixed-physics", help="Pit players that learnt under different "

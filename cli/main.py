@@ -203,7 +203,7 @@ def pretrain(
     device: Optional[str] = typer.Option(None, help="cpu or cuda (default: the GPU when present)."),
     run_dir: Path = typer.Option(Path("runs/pretrain"), help="Run directory (config, metrics, checkpoints)."),
     resume: bool = typer.Option(False, help="Continue the run in --run-dir from its latest checkpoint."),
-    seed: int = typer.Option(0, help="Seed for worlds, policy and PPO (ranks use seed + rank)."),
+    seed: int = typer.Option(0, min=0, max=2**31 - 1, help="Seed for worlds, policy and PPO (ranks use seed + rank)."),
     config: Optional[Path] = typer.Option(None, help="TOML file with overrides (\\[sim], \\[ppo], \\[policy], \\[imitation], \\[warm_start])."),
     time_limit: Optional[float] = typer.Option(None, "--time-limit", help=_TIME_LIMIT_HELP),
     set_: list[str] = typer.Option([], "--set", help="Override one setting, e.g. --set ppo.lr=1e-4."),
@@ -257,7 +257,7 @@ def transfer(
     pool_size: int = typer.Option(0, help="Opponent pool: keep this many past snapshots of each player (every "
                                   "pool.every = 50 iterations) and let them play a quarter of the worlds "
                                   "(pool.fraction); 0 = off."),
-    seed: int = typer.Option(0, help="Seed for worlds, policies and PPO."),
+    seed: int = typer.Option(0, min=0, max=2**31 - 1, help="Seed for worlds, policies and PPO."),
     config: Optional[Path] = typer.Option(None, help="TOML file with overrides (\\[sim], \\[ppo], \\[schedule], "
                                           "\\[pool], \\[boxing] or \\[fencing] rules)."),
     time_limit: Optional[float] = typer.Option(None, "--time-limit", help=_TIME_LIMIT_HELP),

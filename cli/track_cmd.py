@@ -22,7 +22,7 @@ def track_command(
     seconds: float = typer.Option(20.0, help="Simulated seconds per world (episodes are censored here)."),
     noise: bool = typer.Option(False, "--noise/--no-noise",
                                help="Add the training exploration noise (default: the mean action)."),
-    seed: int = typer.Option(0, help="Seed for the start states (and the noise)."),
+    seed: int = typer.Option(0, min=0, max=2**31 - 1, help="Seed for the start states (and the noise)."),
     device: Optional[str] = typer.Option(None, help="cpu or cuda (default: the GPU when present)."),
     as_json: bool = typer.Option(False, "--json", help="Print the result as one JSON object."),
 ) -> None:

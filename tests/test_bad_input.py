@@ -107,3 +107,19 @@ def test_usage_errors_through_the_installed_entry_point_are_one_message(args, sa
     out = subprocess.run([exe, *args], capture_output=True, text=True)
     assert out.returncode == 2, (out.returncode, out.stderr)
     assert says in out.stdout + out.stderr and "Traceback" not in out.stderr
+
+
+@pytest.mark.parametrize("args, says", [
+    (["fight", "--seed", "-1"], "--seed"),
+    (["eval", "x.pt", "--seed", "4294967296"], "--seed"),
+    (["fight", "--duration", "1e8"], "at most 3600"),
+    (["pretrain", "--device", "cpu", "--set", "sim.physics_hz=nan"], "finite"),
+    (["pretrain", "--device", "cpu", "--set", "ppo.epochs=2.5"], "whole number"),
+    (["pretrain", "--device", "cpu", "--set", "seed=-3"], "--seed must be between"),
+])
+def test_numbers_out_of_range_are_refused_with_the_range(args, says, tmp_path):
+    out = subprocess.run([sys.executable, "-m", "warpduel.cli", *args, *(["--run-dir", str(tmp_path / "r")]
+                          if args[0] == "pretrain" else [])], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 2, (out.returncode, out.stderr[-500:])
+    assert says in out.stdout + out.stderr and "Traceback" not in out.stderr
+    assert not (tmp_path / "r").exists()

@@ -53,11 +53,14 @@ def official_length_s(sport: str) -> float:
     return BoxingConfig().match_s if check_sport(sport) == "boxing" else FencingConfig().bout_s
 
 
+MAX_DURATION_S = 3600.0  # control steps are counted in 32-bit kernel arguments; an hour is plenty
+
+
 def check_duration(duration: float | None, sport: str) -> float:
     if duration is None:
         return official_length_s(sport)
-    if not math.isfinite(duration) or duration <= 0:
-        raise WarpduelError(f"--duration must be a positive number of seconds, got {duration}")
+    if not math.isfinite(duration) or not 0 < duration <= MAX_DURATION_S:
+        raise WarpduelError(f"--duration must be more than 0 and at most {MAX_DURATION_S:.0f} seconds, got {duration}")
     return float(duration)
 
 

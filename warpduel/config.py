@@ -7,6 +7,7 @@ TOML file or ``section.key=value`` strings, rejecting unknown keys with a one-li
 from __future__ import annotations
 
 import dataclasses
+import math
 import tomllib
 from dataclasses import dataclass, field
 from importlib import resources
@@ -173,9 +174,23 @@ def replace_from_mapping(cfg: Any, values: dict[str, Any], where: str) -> Any:
             if isinstance(current, (int, float)) and not isinstance(current, bool):
                 if not isinstance(value, (int, float)) or isinstance(value, bool):
                     raise WarpduelError(f"{where}: {key} must be a number, got {value!r}")
+                if not math.isfinite(value):
+                    raise WarpduelError(f"{where}: {key} must be a finite number, got {value!r}")
+                if isinstance(current, int) and value != int(value):
+                    raise WarpduelError(f"{where}: {key} must be a whole number, got {value!r}")
                 value = type(current)(value)
             changes[key] = value
     return dataclasses.replace(cfg, **changes)
+
+
+SEED_MAX = 2**31 - 1
+
+
+def check_seed(seed: int) -> int:
+    """Seeds feed 32-bit generators on the device: refuse what would wrap instead of wrapping."""
+    if not 0 <= int(seed) <= SEED_MAX:
+        raise WarpduelError(f"--seed must be between 0 and {SEED_MAX}, got {seed}")
+    return int(seed)
 
 
 def read_toml(path: Path) -> dict[str, Any]:

@@ -12,7 +12,7 @@ from typing import Callable
 
 import torch
 
-from warpduel.config import SimConfig, load_toml, sport_config
+from warpduel.config import SimConfig, check_seed, load_toml, sport_config
 from warpduel.envs.competition_config import BoxingConfig, FencingConfig
 from warpduel.errors import WarpduelError
 from warpduel.learn.checkpoint import FORMAT as CHECKPOINT_FORMAT, atomic_torch_save
@@ -47,6 +47,7 @@ class TransferConfig:
 
     def validate(self) -> None:
         sport_config(self.sport)
+        check_seed(self.seed)
         if not self.source:
             raise WarpduelError("transfer needs the imitation policy to start from",
                                 hint="pass --from RUN_DIR (or its checkpoints/decoder.pt)")
