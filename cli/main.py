@@ -183,8 +183,10 @@ def plot(
     output: Path = typer.Option(Path("curves.png"), "-o", "--output", help="Image to write (.png, .pdf, .svg)."),
 ) -> None:
     """Draw a run's learning curves (reward, episode length, samples/s, reward terms, losses, KL)."""
+    from warpduel.atomic import check_output_path
     from warpduel.plot import plot_run
 
+    check_output_path(output, (".png", ".pdf", ".svg"))
     console.print(f"wrote {plot_run(run_dir, output)}")
 
 

@@ -22,12 +22,10 @@ def _err(line: str) -> None:
     print(line, file=sys.stderr, flush=True)
 
 
-def _check_output(path: Path) -> None:
-    parent = path.parent if str(path.parent) else Path(".")
-    if not parent.is_dir():
-        raise WarpduelError(f"{path}: the output folder {parent} does not exist")
-    if path.is_dir():
-        raise WarpduelError(f"{path}: is a folder, not an output file")
+def _check_output(path: Path, suffixes: tuple[str, ...]) -> None:
+    from warpduel.atomic import check_output_path
+
+    check_output_path(path, suffixes)
 
 
 @motion_app.command("inspect")
@@ -92,7 +90,7 @@ def preview_cmd(
     from warpduel.motion.inspect import load_input, pick_clip
     from warpduel.motion.preview import render_filmstrip
 
-    _check_output(output)
+    _check_output(output, (".png", ".pdf", ".svg"))
     if frames < 1 or frames > 64:
         raise WarpduelError(f"--frames must be between 1 and 64, got {frames}")
     loaded = load_input(file, joint_map)
@@ -126,7 +124,7 @@ def import_cmd(
     from warpduel.motion.inspect import load_input, motion_files
     from warpduel.motion.mirror import with_mirrors
 
-    _check_output(output)
+    _check_output(output, (".npz",))
     if not 0.0 <= smooth <= 0.5:
         raise WarpduelError(f"--smooth must be between 0 and 0.5 s, got {smooth}", hint="e.g. --smooth 0.03")
     if joint_map is not None and not joint_map.is_file():

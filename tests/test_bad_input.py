@@ -123,3 +123,17 @@ def test_numbers_out_of_range_are_refused_with_the_range(args, says, tmp_path):
     assert out.returncode == 2, (out.returncode, out.stderr[-500:])
     assert says in out.stdout + out.stderr and "Traceback" not in out.stderr
     assert not (tmp_path / "r").exists()
+
+
+@pytest.mark.parametrize("args, says", [
+    (["motion", "import", "builtin:boxing", "-o", "{tmp}/clips.txt"], "unknown extension"),
+    (["plot", "bench/results/cpu-2026-12-15/pre_boxing", "-o", "{tmp}/missing/curves.png"], "does not exist"),
+    (["plot", "bench/results/cpu-2026-12-15/pre_boxing", "-o", "{tmp}/curves.txt"], "unknown extension"),
+    (["fight", "--duration", "0.1", "--export", "{tmp}/folder.usd"], "is a folder"),
+])
+def test_outputs_that_could_not_be_written_are_refused_before_the_work(args, says, tmp_path):
+    (tmp_path / "folder.usd").mkdir()
+    out = subprocess.run([sys.executable, "-m", "warpduel.cli", *[a.format(tmp=tmp_path) for a in args]],
+                         capture_output=True, text=True, timeout=300)
+    assert out.returncode == 2 and says in out.stderr and "Traceback" not in out.stderr, out.stderr[-400:]
+    assert not (tmp_path / "clips.txt").exists()

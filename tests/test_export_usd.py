@@ -67,5 +67,5 @@ def test_export_refuses_bad_paths(boxing_world, tmp_path):
     rec = _record(boxing_world, frames=2)
     with pytest.raises(WarpduelError, match="does not exist"):
         write_bout_usd(rec, tmp_path / "missing" / "bout.usda")
-    with pytest.raises(WarpduelError, match="unknown export extension"):
+    with pytest.raises(WarpduelError, match="unknown extension"):
         write_bout_usd(rec, tmp_path / "bout.fbx")

@@ -10,6 +10,22 @@ from pathlib import Path
 from warpduel.errors import WarpduelError
 
 
+def check_output_path(path: str | Path, suffixes: tuple[str, ...] = ()) -> Path:
+    """Fail before any work if its result could not be written to ``path`` (known extension, an
+    existing writable folder, not a folder itself): never compute a result and then lose it."""
+    path = Path(path)
+    if suffixes and path.suffix.lower() not in suffixes:
+        raise WarpduelError(f"{path}: unknown extension {path.suffix!r}", hint=f"use one of {', '.join(suffixes)}")
+    folder = path.parent if str(path.parent) else Path(".")
+    if not folder.is_dir():
+        raise WarpduelError(f"{path}: the output folder {folder} does not exist")
+    if path.is_dir():
+        raise WarpduelError(f"{path}: is a folder, not an output file")
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise WarpduelError(f"{path}: the output folder {folder} is not writable")
+    return path
+
+
 @contextlib.contextmanager
 def atomic_output(path: str | Path, suffix: str = ".tmp"):
     """Yield a temporary path next to ``path``; on success it is renamed onto ``path`` (with the

@@ -53,21 +53,16 @@ class BoutRecording:
 
 def check_export_path(path: Path, suffixes=(".usd", ".usda", ".usdc")) -> Path:
     """Fail before any simulation if the bout could not be written there."""
-    path = Path(path)
-    if path.suffix.lower() not in suffixes:
-        raise WarpduelError(f"{path}: unknown export extension {path.suffix!r}",
-                            hint=f"use one of {', '.join(suffixes)}")
-    return check_writable_dir(path)
+    from warpduel.atomic import check_output_path
+
+    return check_output_path(path, suffixes)
 
 
 def check_writable_dir(path: Path) -> Path:
     """``path`` can be created: its directory exists and is writable (checked before simulating)."""
-    parent = path.parent if str(path.parent) else Path(".")
-    if not parent.is_dir():
-        raise WarpduelError(f"{path}: directory {parent} does not exist")
-    if not os.access(parent, os.W_OK):
-        raise WarpduelError(f"{path}: directory {parent} is not writable")
-    return path
+    from warpduel.atomic import check_output_path
+
+    return check_output_path(path)
 
 
 def _copy_geometry(src: Usd.Prim, stage: Usd.Stage, dst_path: Sdf.Path, colour) -> None:
