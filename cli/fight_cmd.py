@@ -179,8 +179,8 @@ def eval_command(
     W/D/L matrix and Elo with 95% CIs."""
     import os
 
-    from warpduel.bout import IMITATION, RANDOM, check_duration, check_sport, load_player, round_robin_pairs, \
-        run_bouts, shipped_policy, tournament_table
+    from warpduel.bout import IMITATION, RANDOM, check_duration, check_sport, decided_by, load_player, \
+        round_robin_pairs, run_bouts, shipped_policy, tournament_table
     from warpduel.tournament import elo_with_intervals, plot_table
 
     check_sport(sport)
@@ -214,9 +214,11 @@ def eval_command(
     elo, low, high = elo_with_intervals(table, seed=seed)
     if output is not None:
         plot_table(table, elo, low, high, output, f"{sport}: {bouts} bouts per pairing")
+    decided = decided_by(run.bouts)
     if as_json:
         print(json.dumps({"sport": sport, "bouts_per_pairing": bouts, "duration_s": duration, "seed": seed,
-                          **table.as_dict(), "elo": elo.tolist(), "elo_low": low.tolist(), "elo_high": high.tolist()}))
+                          **table.as_dict(), "elo": elo.tolist(), "elo_low": low.tolist(), "elo_high": high.tolist(),
+                          "decided_by": decided}))
         return
     m = RichTable(title=f"warpduel eval — {sport}: row vs column W/D/L")
     m.add_column("")
@@ -232,5 +234,8 @@ def eval_command(
     for k in sorted(range(len(names)), key=lambda k: -elo[k]):
         r.add_row(names[k], f"{elo[k]:.0f}", f"{low[k]:.0f}", f"{high[k]:.0f}")
     console.print(r)
+    console.print("decided by: " + "; ".join(
+        f"{why.replace('_', ' ')} " + ", ".join(f"{n} {kind}{'s' if n > 1 else ''}" for kind, n in kinds.items())
+        for why, kinds in decided.items()) + " (a bout without a winner counts as a draw)")
     if output is not None:
         console.print(f"wrote {output}")

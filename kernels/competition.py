@@ -68,8 +68,10 @@ REASON_STUCK = wp.constant(16)  # boxing: too close too long, or near the ropes 
 REASON_OUT = wp.constant(32)  # fencing: left the piste
 REASON_TOO_CLOSE = wp.constant(64)  # fencing: closer than the too-close distance
 REASON_DIVERGED = wp.constant(128)  # non-finite simulation state (reward 0, world reset)
+REASON_REAR_LIMIT = wp.constant(256)  # fencing: crossed the rear limit of the piste (concedes a touch)
 REASON_NAMES = {1: "touch", 2: "draw", 4: "time", 8: "fall", 16: "stuck", 32: "out_of_arena",
-                64: "too_close", 128: "diverged"}
+                64: "too_close", 128: "diverged", 256: "rear_limit"}
+EDGE_IN, EDGE_OUT, EDGE_REAR = 0, 1, 2  # near_edge codes: inside, out (or near the edge), out behind own start
 
 
 # ---------------------------------------------------------------- geometry helpers
@@ -218,7 +220,9 @@ def competition_geometry(
     terms[row, T_ENERGY] = kappa_dist(l, kappa_k, kappa_free) * wp.max(0.0, s - energy_deadzone)
 
     inside = wp.abs(pos[0]) <= arena_half[0] - edge_margin and wp.abs(pos[1]) <= arena_half[1] - edge_margin
-    near_edge[row] = wp.where(inside, 0, 1)
+    # player 0 starts on the -x side, player 1 on the +x side: beyond that end is behind them
+    behind = wp.abs(pos[0]) > arena_half[0] - edge_margin and wp.where(p == 0, pos[0] < 0.0, pos[0] > 0.0)
+    near_edge[row] = wp.where(inside, 0, wp.where(behind, 2, 1))
 
 
 # ---------------------------------------------------------------- observation

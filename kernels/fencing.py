@@ -8,7 +8,8 @@ until the episode ends). See warpduel/envs/fencing.py for the rules.
 import warp as wp
 
 from warpduel.kernels.competition import (
-    REASON_DIVERGED, REASON_DRAW, REASON_FALL, REASON_OUT, REASON_TIME, REASON_TOO_CLOSE, REASON_TOUCH, S_DEALT,
+    REASON_DIVERGED, REASON_DRAW, REASON_FALL, REASON_OUT, REASON_REAR_LIMIT, REASON_TIME, REASON_TOO_CLOSE,
+    REASON_TOUCH, S_DEALT,
     S_FALL, S_OUT, S_RECEIVED, S_STUCK, S_TOO_CLOSE, S_TOUCHES, T_MATCH, T_PENALTY, WINNER_DRAW, WINNER_NONE,
     WINNER_P0, WINNER_P1, is_diverged,
 )
@@ -72,6 +73,7 @@ def fencing_judge(
     w_fall: float,
     w_out: float,
     w_too_close: float,
+    rear_limit_concedes: int,
     steps: wp.array[wp.int32],
     game: wp.array2d[wp.int32],  # (E, NUM_GAME)
     terms: wp.array2d[wp.float32],
@@ -137,6 +139,13 @@ def fencing_judge(
     diverged = is_diverged(body_state, r0) or is_diverged(body_state, r1)
     if diverged:
         why = why | REASON_DIVERGED
+    if rear_limit_concedes != 0 and result == WINNER_NONE:
+        # FIE t.28: a fencer who crosses the rear limit with both feet concedes a touch
+        rear0 = near_edge[r0] == 2
+        rear1 = near_edge[r1] == 2
+        if rear0 != rear1:
+            result = wp.where(rear0, WINNER_P1, WINNER_P0)
+            why = why | REASON_REAR_LIMIT
     time_over = n >= bout_steps
     if (why != 0 or time_over) and result == WINNER_NONE and not diverged:
         # The episode ends while a touch waits out its counter-touch window: the touch stands.

@@ -322,7 +322,7 @@ def test_facing_distance_energy_and_close_terms_match_numpy(env):
     place(env, np.array([[[-3.1, 0.0], [2.9, 0.0]], [[0.0, 3.2], [0.0, -2.0]], [[0.0, 0.0], [1.0, 0.0]]]),
           np.array([[0.0, np.pi]] * E))
     env._geometry()
-    assert env._near_edge.numpy().reshape(E, 2).tolist() == [[1, 0], [1, 0], [0, 0]]
+    assert env._near_edge.numpy().reshape(E, 2).tolist() == [[2, 0], [1, 0], [0, 0]]  # 2: at the end behind its start side
 
 
 def _observe_random_state(env, seed):

@@ -206,10 +206,11 @@ def test_blade_distance_and_piste_edges_match_numpy(env):
     np.testing.assert_allclose(terms(env)[..., K.T_CLOSE], np.exp(-3 * d ** 2), rtol=1e-5)
     assert d_ref[:2].min() < 0.3 and d_ref[2].min() > 2.0
     # piste: 12 m along x, 2 m across
-    place(env, np.array([[[-6.2, 0.0], [2.0, 0.0]], [[-1.0, 1.05], [1.0, -0.95]], [[-5.9, 0.0], [5.9, 0.9]]]),
+    # (2 = beyond one's own end of the piste: the rear limit; player 0 starts on the -x side)
+    place(env, np.array([[[-6.2, 0.0], [6.1, 0.0]], [[-1.0, 1.05], [1.0, -0.95]], [[6.2, 0.0], [5.9, 0.9]]]),
           np.array([[0.0, np.pi]] * E))
     env._geometry()
-    assert env._near_edge.numpy().reshape(E, 2).tolist() == [[1, 0], [1, 0], [0, 0]]
+    assert env._near_edge.numpy().reshape(E, 2).tolist() == [[2, 2], [1, 0], [1, 0]]
 
 
 def test_swapping_players_swaps_observations(env):
@@ -258,18 +259,37 @@ def test_scripted_thrust_wins_the_bout(env):
     assert stats["episodes"] == 1 and stats["win_p0"] == 1 and stats["r_match_p0"] == 1.0 and stats["touches_p0"] == 1
 
 
-def test_out_of_piste_terminates_only_that_world(env):
+def test_out_of_piste_terminates_only_that_world_and_the_rear_limit_concedes(env):
+    """World 1: player 0 beyond its own end of the piste (its rear limit) concedes a touch; world 2:
+    player 1 off the side — a penalty, no result (FIE t.28)."""
     env.reset()
     q, qd = env.world.default_joint_state()
-    q[1, 0, 0] = -6.3  # world 1, player 0 stands beyond the piste's end
+    q[1, 0, 0] = -6.3  # world 1, player 0 stands beyond the piste's end behind it
+    q[2, 1, 1] = 1.3  # world 2, player 1 off the side
     set_joint_state(env, q, qd)
     env._prev_qd.assign(env.world.state_0.joint_qd)
     _obs, r, term, trunc, info = env.step(torch.zeros(E, 2, 51))
-    assert term.tolist() == [False, True, False] and not trunc.any()
-    assert info["reason"].tolist() == [0, K.REASON_OUT, 0]
-    np.testing.assert_allclose(info["reward_terms"][..., K.T_PENALTY].numpy(), [[0, 0], [env.cfg.w_out, 0], [0, 0]])
-    assert r[1, 0] < -env.cfg.w_out + 1.0 and r[1, 1] > -1.0
+    assert term.tolist() == [False, True, True] and not trunc.any()
+    assert info["reason"].tolist() == [0, K.REASON_OUT | K.REASON_REAR_LIMIT, K.REASON_OUT]
+    assert env._winner.numpy()[1:].tolist() == [K.WINNER_P1, K.WINNER_NONE]
+    np.testing.assert_allclose(info["reward_terms"][..., K.T_PENALTY].numpy(),
+                               [[0, 0], [env.cfg.w_out, 0], [0, env.cfg.w_out]])
+    np.testing.assert_allclose(info["reward_terms"][1, :, K.T_MATCH].numpy(), [-1.0, 1.0])
+    assert r[1, 0] < -env.cfg.w_out and r[1, 1] > 0.0
     assert abs(env.world.link_poses()[1, 0, 0, 0]) < 1.0  # restarted on the piste
+
+
+def test_the_rear_limit_rule_can_be_turned_off():
+    cfg = FencingConfig(start_distance=THRUST_DISTANCE, rear_limit_concedes=False)
+    off = FencingEnv(num_envs=1, device="cpu", seed=5, config=cfg)
+    off.reset()
+    q, qd = off.world.default_joint_state()
+    q[0, 1, 0] = 6.3  # player 1 beyond its rear limit
+    set_joint_state(off, q, qd)
+    off._prev_qd.assign(off.world.state_0.joint_qd)
+    _obs, _r, term, _trunc, info = off.step(torch.zeros(1, 2, 51))
+    assert term.tolist() == [True] and info["reason"].tolist() == [K.REASON_OUT]
+    assert off._winner.numpy().tolist() == [K.WINNER_NONE]
 
 
 def test_start_distance_range_draws_each_world_its_own_distance(env):

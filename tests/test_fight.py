@@ -174,6 +174,19 @@ def test_eval_consistent(tmp_path, ckpts, capsys, monkeypatch):
     assert (games[~np.eye(4, dtype=bool)] == 2).all() and np.all(np.diag(games) == 0)
     assert len(d["elo"]) == 4 and all(l <= e <= h for l, e, h in zip(d["elo_low"], d["elo"], d["elo_high"]))
     assert png.is_file()
+    # every bout is accounted for by what decided it
+    assert sum(n for kinds in d["decided_by"].values() for n in kinds.values()) == games.sum() // 2
+
+
+def test_decided_by_names_the_most_decisive_reason():
+    from warpduel.bout import BoutResult, decided_by
+
+    def bout(winner, reasons):
+        return BoutResult(0, "a", "b", winner, reasons, 1.0, 30, [0, 0], [[], []], [False, False], 1.0)
+
+    got = decided_by([bout("red", ["touch", "fall"]), bout("blue", ["out_of_arena", "rear_limit"]),
+                      bout("none", ["fall"]), bout("draw", ["time"]), bout("blue", ["touch"])])
+    assert got == {"touch": {"win": 2}, "rear_limit": {"win": 1}, "fall": {"none": 1}, "time": {"draw": 1}}
 
 
 def test_round_robin_sides():

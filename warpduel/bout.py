@@ -23,6 +23,7 @@ import numpy as np
 import torch
 
 from warpduel.errors import WarpduelError
+from warpduel.kernels.competition import REASON_NAMES as _REASON
 from warpduel.config import SimConfig, describe_dynamics_difference, dynamics_of, with_dynamics
 
 RANDOM = "random"
@@ -32,8 +33,6 @@ PLAYER_FORMAT = "warpduel-player-1"
 OBS_DIM = {"boxing": 582, "fencing": 698}
 ACTION_DIM = 51
 RANDOM_ACTION_STD = 0.5  # the random baseline: clipped Gaussian actions, N(0, 0.5²) clipped to ±1
-_REASON = {1: "touch", 2: "draw", 4: "time", 8: "fall", 16: "stuck", 32: "out_of_arena", 64: "too_close",
-           128: "diverged"}
 _FALL = 8
 
 
@@ -414,6 +413,21 @@ def round_robin_pairs(n_players: int, bouts: int) -> tuple[list[tuple[int, int]]
                 pairs.append((i, j) if b < (bouts + 1) // 2 else (j, i))
                 pairing.append((i, j))
     return pairs, pairing
+
+
+# what decided a bout, most decisive first (a bout's end can carry several reasons)
+DECIDERS = ("touch", "rear_limit", "draw", "fall", "out_of_arena", "stuck", "too_close", "time", "diverged")
+
+
+def decided_by(bouts: list[BoutResult]) -> dict[str, dict[str, int]]:
+    """{deciding reason: {winner: count}} over ``bouts``: how each result came about."""
+    out: dict[str, dict[str, int]] = {}
+    for b in bouts:
+        why = next((r for r in DECIDERS if r in b.reasons), "unfinished")
+        kind = "win" if b.winner in SIDES else b.winner
+        out.setdefault(why, {}).setdefault(kind, 0)
+        out[why][kind] += 1
+    return out
 
 
 def tournament_table(names: list[str], run: RunResult, pairs, pairing):

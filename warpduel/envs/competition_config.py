@@ -87,6 +87,9 @@ class FencingConfig(CompetitionConfig):
     w_facing: float = 0.0  # not in the fencing reward (paper eq. 7)
     w_energy: float = 0.0
     w_out: float = 30.0  # leaving the 2 x 12 m piste
+    # FIE rule t.28: crossing the rear limit of the piste (the end behind one's start) concedes a
+    # touch; leaving by the side or a fall decides nothing (docs: README "warpduel fight")
+    rear_limit_concedes: bool = True
     w_too_close: float = 30.0
     too_close_dist: float = 0.5  # cfg: closer than this is a penalty ...
     too_close_terminates: bool = True  # ... and, like every penalty, ends the episode

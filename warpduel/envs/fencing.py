@@ -47,6 +47,6 @@ class FencingEnv(CompetitionEnv):
                   inputs=[w.strike_force, w.fallen, w.body_state, self._player_dist, self._near_edge,
                           c.min_touch_force, c.force_clip, self.steps_of(c.counter_touch_s), self.steps_of(c.bout_s),
                           c.too_close_dist, int(c.too_close_terminates), c.match_scale, c.w_fall, c.w_out,
-                          c.w_too_close],
+                          c.w_too_close, int(c.rear_limit_concedes)],
                   outputs=[self._steps, self._game, self._terms, self._step_stats, self._touch, self._damage,
                            self._terminated, self._truncated, self._done, self._winner, self._reason])
