@@ -96,9 +96,10 @@ def test_body_state_invariant_to_vertical_rotation_and_translation(boxing_world)
 
 def _run(seed, steps=6):
     world = DuelWorld(WorldConfig(sport=BOXING, worlds=2, players=2, seed=seed), device="cpu")
-    q, qd = world.sample_start_states()
-    world.reset(np.ones(2, bool), q, qd)
     rng = np.random.default_rng(seed)
+    q, qd = world.default_joint_state()
+    q[..., 0:2] += rng.uniform(-0.05, 0.05, q[..., 0:2].shape)  # seeded start jitter
+    world.reset(np.ones(2, bool), q, qd)
     for _ in range(steps):
         world.step(rng.uniform(-1, 1, world.actions.shape).astype(np.float32))
     return world.state_0.joint_q.numpy(), world.body_state.numpy()

@@ -116,8 +116,6 @@ class SportConfig:
     arena: str
     ground_friction: float
     start_distance: float  # metres between the two players' roots at the start
-    start_jitter_pos: float = 0.05  # m, uniform, seeded
-    start_jitter_yaw: float = 0.05  # rad, uniform, seeded
 
     def character_path(self) -> Path:
         return _resolve_asset(self.character)

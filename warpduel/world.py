@@ -82,7 +82,6 @@ class DuelWorld:
         self.device = wp.get_device(device)
         self.worlds = config.worlds
         self.players = config.players
-        self.rng = np.random.default_rng(config.seed)
         self.character: CharacterInfo = inspect_character(self.sport.character_path())
 
         newton = _import_newton()
@@ -440,18 +439,6 @@ class DuelWorld:
         q = self.model.joint_q.numpy().reshape(self.worlds, self.players, lay.coords_per_player)
         qd = self.model.joint_qd.numpy().reshape(self.worlds, self.players, lay.dofs_per_player)
         return q.copy(), qd.copy()
-
-    def sample_start_states(self) -> tuple[np.ndarray, np.ndarray]:
-        """Start states with seeded jitter of root position and heading (for randomised starts)."""
-        q, qd = self.default_joint_state()
-        sport = self.sport
-        n = (self.worlds, self.players)
-        q[..., 0:2] += self.rng.uniform(-sport.start_jitter_pos, sport.start_jitter_pos, size=n + (2,))
-        dyaw = self.rng.uniform(-sport.start_jitter_yaw, sport.start_jitter_yaw, size=n)
-        base = np.array([yaw for _, yaw in self.start_placements()])[None, :]
-        yaw = base + dyaw
-        q[..., 3:7] = np.stack([np.zeros_like(yaw), np.zeros_like(yaw), np.sin(yaw / 2), np.cos(yaw / 2)], -1)
-        return q, qd
 
     def reset(self, mask, joint_q, joint_qd) -> None:
         """Set the joint state of the worlds where ``mask`` is true; other worlds are untouched.

@@ -99,9 +99,7 @@ class CompetitionEnv:
         self.cfg = config if config is not None else self.CONFIG()
         self.cfg.validate()
         # The world's nominal placement (world.default_joint_state) is the env's unjittered start.
-        sport = dataclasses.replace(sport, start_distance=self.cfg.start_distance,
-                                    start_jitter_pos=self.cfg.start_jitter_pos,
-                                    start_jitter_yaw=self.cfg.start_jitter_yaw)
+        sport = dataclasses.replace(sport, start_distance=self.cfg.start_distance)
         if num_envs < 1:
             raise WarpduelError(f"num_envs must be at least 1, got {num_envs}")
         self.num_envs = num_envs
