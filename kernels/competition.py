@@ -19,6 +19,8 @@ summed over the penalties that fired) and :func:`finish_step` combines them.
 
 import warp as wp
 
+from warpduel.kernels.common import advance_counter, is_diverged  # noqa: F401  (re-exported)
+
 from warpduel.kernels.math import heading_angle
 
 # ---------------------------------------------------------------- indices and codes (host + device)
@@ -356,12 +358,6 @@ def finish_step(
             wp.atomic_add(tot_misc, M_DRAW, wp.float64(1.0))
 
 
-@wp.func
-def is_diverged(body_state: wp.array2d[wp.float32], row: int) -> bool:
-    return not (wp.isfinite(body_state[row, 0]) and wp.isfinite(body_state[row, 2])
-                and wp.isfinite(body_state[row, body_state.shape[1] - 1]))
-
-
 # ---------------------------------------------------------------- resets
 @wp.kernel
 def expand_rows(world_mask: wp.array[wp.bool], row_mask: wp.array[wp.bool]):
@@ -430,11 +426,6 @@ def place_start_states(
         reset_qd[e, od + 3 + i] = w[i]
     for i in range(6, nd):
         reset_qd[e, od + i] = base_qd[row, i]
-
-
-@wp.kernel
-def advance_counter(counter: wp.array[wp.int32]):
-    counter[0] = counter[0] + 1
 
 
 @wp.kernel

@@ -3,6 +3,7 @@
 import warp as wp
 
 from warpduel.kernels.body_state import PER_LINK
+from warpduel.kernels.common import is_diverged
 from warpduel.kernels.math import canonical_quat
 
 
@@ -43,7 +44,7 @@ def episode_flags(
     n = steps[i]
     # A diverged simulation (non-finite state) ends the episode with reward 0 rather than
     # poisoning the batch; the reset restores a clean state and clears the solver's warm start.
-    diverged = not (wp.isfinite(reward[i]) and wp.isfinite(body_state[i, 0]) and wp.isfinite(body_state[i, 2]))
+    diverged = not wp.isfinite(reward[i]) or is_diverged(body_state, i)
     if diverged:
         reward[i] = 0.0
     history[i, (n - 1) % window] = reward[i]

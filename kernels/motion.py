@@ -11,6 +11,8 @@ layout and one facing-frame computation.
 
 import warp as wp
 
+from warpduel.kernels.common import advance_counter  # noqa: F401  (re-exported)
+
 from warpduel.kernels.body_state import write_com_state, write_link_state
 from warpduel.kernels.math import facing_frame
 
@@ -147,8 +149,3 @@ def draw_clip_times(
     duration = float(clip_frames[c] - 1) / clip_fps[c]
     clip[n] = c
     time[n] = wp.randf(state) * duration
-
-
-@wp.kernel
-def advance_counter(counter: wp.array[wp.int32]):
-    counter[0] = counter[0] + 1
