@@ -95,8 +95,14 @@ case ${1:-} in
       bouts $s random random 100 bouts_${s}_random &
     done; wait
     tar -C "$OUT" -cf "$OUT/bouts.tar" $(cd "$OUT" && ls bouts_*) && (cd "$OUT" && rm -f bouts_*) ;;
+  bench-settings)  # issue numbers in one call: raw/env steps at 4096/8192 per physics setting, then --train
+    for st in 240:100:50 240:10:5 480:100:50; do IFS=: read -r hz it ls <<< "$st"
+      timeout 200 $W bench --sport boxing --worlds 4096,8192 --json --set sim.physics_hz=$hz \
+        --set sim.iterations=$it --set sim.ls_iterations=$ls 2>/dev/null | sed "s/^{/{\"setting\": \"$st\", /" | tee -a "$OUT/bench_settings.jsonl"
+    done
+    timeout 300 $W bench --train --worlds 4096 --iterations 3 --json 2>/dev/null | tee "$OUT/bench_train.jsonl" ;;
   pretrain-both)
     train pretrain boxing pre_boxing "${PRE_MIN:-3}" --motion .data/boxing_cmu.npz --config $PRE
     train pretrain fencing pre_fencing "${PRE_MIN2:-2.5}" --config $PRE ;;
-  *) echo "usage: $0 first|second|third|pretrain-both|pre-pair|transfer-pair|transfer-bouts|all-short|solo-ratio|bouts"; exit 2 ;;
+  *) echo "usage: $0 first|second|third|pretrain-both|pre-pair|transfer-pair|transfer-bouts|all-short|solo-ratio|bouts|bench-settings"; exit 2 ;;
 esac
