@@ -27,9 +27,10 @@ def check_output_path(path: str | Path, suffixes: tuple[str, ...] = ()) -> Path:
 
 
 @contextlib.contextmanager
-def atomic_output(path: str | Path, suffix: str = ".tmp"):
+def atomic_output(path: str | Path, suffix: str = ".tmp", sync: bool = False):
     """Yield a temporary path next to ``path``; on success it is renamed onto ``path`` (with the
-    usual permissions), on failure removed: a reader never sees a half-written file."""
+    usual permissions), on failure removed: a reader never sees a half-written file. ``sync``
+    flushes it to disk before the rename (checkpoints: a crash then keeps the previous one)."""
     path = Path(path)
     folder = path.parent if str(path.parent) else Path(".")
     if not folder.is_dir():
@@ -40,6 +41,9 @@ def atomic_output(path: str | Path, suffix: str = ".tmp"):
     os.close(fd)
     try:
         yield tmp
+        if sync:
+            with open(tmp, "rb+") as f:
+                os.fsync(f.fileno())
         mask = os.umask(0)
         os.umask(mask)
         os.chmod(tmp, 0o666 & ~mask)

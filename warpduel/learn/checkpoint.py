@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import os
 import random
-import tempfile
 from pathlib import Path
 from typing import Any, Protocol
 
@@ -39,18 +38,12 @@ class Stateful(Protocol):
 
 
 def atomic_torch_save(obj: Any, path: str | os.PathLike) -> Path:
+    from warpduel.atomic import atomic_output
+
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            torch.save(obj, f)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with atomic_output(path, sync=True) as tmp:
+        torch.save(obj, tmp)
     return path
 
 

@@ -72,17 +72,19 @@ class RunDir:
     @staticmethod
     def is_unstarted(path: Path) -> bool:
         """Only what a run writes before its first checkpoint (config, empty logs, TensorBoard)."""
-        ours = {".lock", "config.toml", "config.toml.tmp", "metrics.jsonl", "warm_start.jsonl", "tb", "checkpoints"}
-        if not path.is_dir() or not set(p.name for p in path.iterdir()) <= ours:
+        ours = {".lock", "config.toml", "metrics.jsonl", "warm_start.jsonl", "tb", "checkpoints"}
+        names = {p.name for p in path.iterdir()} if path.is_dir() else None
+        if names is None or not {n for n in names if not (n.startswith(".") and n.endswith(".tmp"))} <= ours:
             return False
         ckpts = path / "checkpoints"
         return not (ckpts.is_dir() and any(ckpts.iterdir())) and not _has_rows(path / "metrics.jsonl")
 
     def write_config(self, cfg: Any) -> Path:
+        from warpduel.atomic import atomic_output
+
         target = self.path / "config.toml"
-        tmp = target.with_suffix(".toml.tmp")
-        tmp.write_text(tomli_w.dumps(config_to_dict(cfg)))
-        os.replace(tmp, target)
+        with atomic_output(target) as tmp:
+            Path(tmp).write_text(tomli_w.dumps(config_to_dict(cfg)))
         return target
 
     def log(self, iteration: int, metrics: dict[str, float]) -> None:
