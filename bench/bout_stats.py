@@ -31,7 +31,10 @@ def summarize(bouts: list[dict]) -> dict:
         "mean_bout_s": minutes * 60.0 / max(n, 1),
         # both players together; fencing touches carry contact forces too, but no damage
         "damage_per_minute": damage / max(minutes, 1e-9) if first.get("sport") == "boxing" else None,
+        # the boxing milestone: share of bouts in which any damage was landed
+        "damage_share": sum(sum(b["damage"]) > 0 for b in bouts) / max(n, 1) if first.get("sport") == "boxing" else None,
         "touches_per_bout": touches / max(n, 1),
+        "fall_share": sum(any(b["fell"]) for b in bouts) / max(n, 1),
         "falls_per_bout": sum(sum(b["fell"]) for b in bouts) / max(n, 1),
         # did they meet: the closest the two roots came, and the share of bouts they came within 1.5 m
         "mean_closest_m": sum(b["closest_m"] for b in bouts) / max(n, 1) if "closest_m" in first else None,

@@ -108,6 +108,8 @@ def test_boxing_bout_usd_and_determinism(tmp_path, ckpts, capsys):
                                       capture_output=True, text=True, check=True).stdout)
     assert stats["bouts"] == 2 and stats["mean_closest_m"] == pytest.approx(sum(r["closest_m"] for r in rows) / 2)
     assert 0 <= stats["met_share"] <= 1
+    assert stats["damage_share"] == sum(sum(r["damage"]) > 0 for r in rows) / 2
+    assert stats["fall_share"] == sum(any(r["fell"]) for r in rows) / 2
     assert a.read_bytes() == lib.read_bytes()
     code, out, err = _cli(["fight", "--sport", "boxing", "--red", ckpts["boxing"][0], "--blue", "random",
                            "--duration", DUR, "--seed", "1", "--device", "cpu", "--export", str(b)], capsys)
