@@ -118,7 +118,7 @@ def fight_command(
                  else f"touches {len(first.touches[0])} : {len(first.touches[1])}")
         write_preview(result.recording.body_q, result.link_names, preview, fps=result.recording.fps,
                       title=f"{sport}: {first.red} vs {first.blue} — {first.summary}, {score}",
-                      events=result.recording.events)
+                      events=result.recording.events, character=result.character, arena=result.arena)
     if as_json:
         for b in result.bouts:
             print(json.dumps({"sport": sport, "seed": seed, "duration_s": duration, **b.as_dict()}), flush=True)

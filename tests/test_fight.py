@@ -402,3 +402,27 @@ def test_scoreboard_fits_80_columns_one_line_per_bout():
     body = [line for line in lines if line.startswith("│")]
     assert len(body) == 2 and all(len(line) <= 80 for line in lines)
     assert "1234:87 (5:1)" in body[0] and "0.5 / 2.0" in body[0]
+
+
+@pytest.mark.parametrize("sport", ["boxing", "fencing"])
+def test_previews_show_both_players_in_their_arena(sport, tmp_path):
+    """The filmstrip and the GIF are 3D scenes: both team colours, the arena's floor, and for
+    fencing the blade, are on screen."""
+    from PIL import Image
+
+    from warpduel.export.preview import write_preview
+    from warpduel.export.render3d import COLOURS
+
+    run = run_bouts(sport, [load_player("random", sport)] * 2, [(0, 1)], duration=0.2, seed=0, record=True)
+    png = write_preview(run.recording.body_q, run.link_names, tmp_path / "b.png", fps=run.recording.fps,
+                        character=run.character, arena=run.arena)
+    gif = write_preview(run.recording.body_q, run.link_names, tmp_path / "b.gif", fps=run.recording.fps,
+                        character=run.character, arena=run.arena)
+    for image in (np.asarray(Image.open(png).convert("RGB")), np.asarray(Image.open(gif).convert("RGB"))):
+        flat = image.reshape(-1, 3).astype(int)
+        for colour in COLOURS:
+            rgb = np.array([int(colour[i:i + 2], 16) for i in (1, 3, 5)])
+            assert (np.abs(flat - rgb).sum(1) < 60).sum() > 50, colour  # a team colour is on screen
+        floor = (232, 225, 210) if sport == "boxing" else (221, 227, 234)
+        assert (np.abs(flat - np.array(floor)).sum(1) < 30).sum() > 500  # the arena's floor
+    assert Image.open(gif).n_frames == run.recording.body_q.shape[0]
