@@ -53,7 +53,8 @@ M_WIN0 = wp.constant(2)
 M_WIN1 = wp.constant(3)
 M_DRAW = wp.constant(4)
 M_STEPS = wp.constant(5)  # world-steps taken (for per-step means)
-NUM_MISC = 6
+M_DIVERGED = wp.constant(6)  # worlds whose simulation turned non-finite (ended and reset)
+NUM_MISC = 7
 
 # ``winner`` per world: -1 while the episode runs (or ended without a result), else
 WINNER_NONE = wp.constant(-1)
@@ -343,6 +344,8 @@ def finish_step(
         for j in range(NUM_STATS):
             ep_stats[row, j] = ep_stats[row, j] + step_stats[row, j]
     wp.atomic_add(tot_misc, M_STEPS, wp.float64(1.0))
+    if diverged:
+        wp.atomic_add(tot_misc, M_DIVERGED, wp.float64(1.0))
     if done[e]:
         for p in range(2):
             for j in range(NUM_STATS):

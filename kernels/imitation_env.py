@@ -37,6 +37,7 @@ def episode_flags(
     terminated: wp.array[wp.bool],
     truncated: wp.array[wp.bool],
     done: wp.array[wp.bool],
+    diverged_count: wp.array[wp.int32],  # (1,) diverged worlds so far (reset by the host)
 ):
     """Terminate on a fall or a mean reward over the last ``window`` steps below the threshold;
     truncate (time out, bootstrap) at the clip's end or the horizon."""
@@ -47,6 +48,7 @@ def episode_flags(
     diverged = not wp.isfinite(reward[i]) or is_diverged(body_state, i)
     if diverged:
         reward[i] = 0.0
+        wp.atomic_add(diverged_count, 0, 1)
     history[i, (n - 1) % window] = reward[i]
     low = False
     if n >= window:

@@ -318,3 +318,13 @@ def test_config_defaults_follow_spec():
     c = FencingConfig()
     assert (c.match_scale, c.w_close, c.counter_touch_s, c.bout_s, c.too_close_dist) == (1.0, 0.2, 0.3, 20.0, 0.5)
     assert (c.w_facing, c.w_energy, c.min_touch_force) == (0.0, 0.0, 1.0)
+
+
+def test_a_diverged_bout_is_counted(env):
+    env.reset()
+    env.consume_stats()
+    env.world.batch.state[2, env.world.batch._qvel] = np.nan
+    _obs, r, term, _trunc, info = env.step(torch.zeros(E, 2, 51))
+    assert term.tolist() == [False, False, True] and (info["reason"][2] & K.REASON_DIVERGED)
+    assert (r[2] == 0).all() and np.isfinite(env.world.body_state.numpy()).all()
+    assert env.consume_stats()["diverged_worlds"] == 1.0

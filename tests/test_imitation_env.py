@@ -115,3 +115,18 @@ def test_state_dict_round_trip_continues_identically(env):
     for x, y in zip(a, b):
         assert torch.equal(x, y)
     assert wp.get_device(env.wp_device).is_cpu
+
+
+def test_a_diverged_world_is_ended_reset_and_counted():
+    """A non-finite simulation state in one world (forced): that world's episode ends with reward 0,
+    it restarts from a clean state, the others go on, and the metrics count it."""
+    env = ImitationEnv([_standing_clip(seconds=20.0)], "boxing", num_envs=3, device="cpu", seed=1)
+    env.reset()
+    env.consume_reward_terms()
+    env.world.batch.state[1, env.world.batch._qvel] = np.nan  # the physics of world 1 blows up
+    _obs, reward, term, trunc, _info = env.step(torch.zeros(3, env.action_dim))
+    assert term.tolist() == [False, True, False] and float(reward[1]) == 0.0
+    assert np.isfinite(env.world.body_state.numpy()).all()  # world 1 restarted clean
+    assert env.consume_reward_terms()["diverged_worlds"] == 1.0
+    env.step(torch.zeros(3, env.action_dim))
+    assert env.consume_reward_terms()["diverged_worlds"] == 0.0

@@ -101,6 +101,9 @@ class MujocoCBatch:
         ts = self.template_solver
         m = self.mj_model = ts.mj_model
         m.opt.timestep = self.dt
+        # A diverged world must show as non-finite, as on MuJoCo-Warp, so the envs end it, count it
+        # and reset it; MuJoCo's own auto-reset would silently teleport it to the model's pose.
+        m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
         expected = len(strike_pairs) * STRIKE_CONTACTS * 3 + len(ground_shapes) * 3
         if m.nsensordata != expected:
             raise WarpduelError(f"MuJoCo template has {m.nsensordata} sensor values, expected {expected}")

@@ -323,6 +323,7 @@ class CompetitionEnv:
                 out[f"step_{name}"] = float(terms[:, j].sum() / (2 * steps))
         n = misc[K.M_EPISODES]
         out["episodes"] = float(n)
+        out["diverged_worlds"] = float(misc[K.M_DIVERGED])
         if n > 0:
             out["episode_length_s"] = float(misc[K.M_LENGTH] / n * self.dt)
             out["win_p0"] = float(misc[K.M_WIN0] / n)

@@ -94,6 +94,7 @@ class ImitationEnv:
         self.actions_t = wp.to_torch(w.actions)
         self._terms_sum = torch.zeros(self.terms_t.shape[1], dtype=torch.float64, device=self.device)
         self._terms_count = 0
+        self._diverged = wp.zeros(1, dtype=wp.int32, device=self.wp_device)
         if self.wp_device.is_cuda:
             # One stream for everything: torch (the policy) runs on Warp's stream, so actions
             # written by torch are ordered before the kernels that read them, with no syncs,
@@ -125,7 +126,7 @@ class ImitationEnv:
                       inputs=[self.reward_fn.reward, w.body_state, w.fallen, self._clip, self._time, self._steps,
                               self._durations, self._history, self.window, c.early_termination_min_reward,
                               c.horizon, int(c.terminate_on_fall)],
-                      outputs=[self._terminated, self._truncated, self._done])
+                      outputs=[self._terminated, self._truncated, self._done, self._diverged])
             self._observe()
             wp.copy(self._final_obs, self._obs)  # what a truncated episode bootstraps from
             self._restart(self._done)
@@ -149,13 +150,16 @@ class ImitationEnv:
     TERM_NAMES = ("e_pose", "e_vel", "e_ee", "e_root", "e_com")
 
     def consume_reward_terms(self) -> dict[str, float]:
-        """Mean of each reward error term since the last call (one host sync, once per iteration)."""
+        """Mean of each reward error term since the last call, and ``diverged_worlds``: worlds whose
+        simulation turned non-finite (ended and reset) — one host sync, once per iteration."""
         if self._terms_count == 0:
             return {}
         means = (self._terms_sum / self._terms_count).tolist()
         self._terms_sum.zero_()
         self._terms_count = 0
-        return dict(zip(self.TERM_NAMES, means))
+        diverged = int(self._diverged.numpy()[0])
+        self._diverged.zero_()
+        return {**dict(zip(self.TERM_NAMES, means)), "diverged_worlds": float(diverged)}
 
     # ------------------------------------------------------------------ internals
     def _restart(self, mask: wp.array) -> None:
