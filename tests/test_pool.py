@@ -98,3 +98,19 @@ def test_cli_pool_size_with_shared_policy_is_a_one_line_error(tmp_path):
     res = _cli("--from", str(path), "--pool-size", "2", "--shared-policy", "--run-dir", str(tmp_path / "r"))
     assert res.returncode == 2 and "needs one policy per player" in res.stderr and "Traceback" not in res.stderr
     assert not (tmp_path / "r").exists()
+
+
+def test_a_compact_store_of_a_pool_run_resumes(tmp_path):
+    """A campaign store keeps no snapshots: the resumed run refills the pool from its current
+    players instead of drawing from an empty one."""
+    from warpduel.campaign import pack
+
+    path, _ = _decoder(tmp_path, "fencing")
+    cfg = TransferConfig(sport="fencing", source=str(path), worlds=4, iterations=2, seed=2, checkpoint_every=1,
+                         schedule=TransferSchedule("e2e"), ppo=PPO_TINY, pool=dataclasses.replace(POOL, every=10))
+    transfer(cfg, tmp_path / "run")
+    pack(tmp_path / "run", tmp_path / "store")
+    result = transfer(dataclasses.replace(cfg, iterations=4), tmp_path / "store", resume=True)
+    assert result.iterations == 4
+    saved = torch.load(tmp_path / "store" / "checkpoints" / "latest.pt", weights_only=True)
+    assert all(len(pool) == 1 for pool in saved["state"]["pool"]["snapshots"])

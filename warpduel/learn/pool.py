@@ -78,9 +78,10 @@ class OpponentPool:
 
     # per iteration --------------------------------------------------------------------------------
     def begin(self, iteration: int, policies: list) -> None:
-        """Snapshot on schedule (called once per iteration, resumed or not), then load this
-        iteration's snapshot of each player."""
-        if iteration % self.cfg.every == 0:
+        """Snapshot on schedule (called once per iteration, resumed or not) — or now, if a pool is
+        empty (a compact campaign restart keeps no snapshots) — then load this iteration's
+        snapshot of each player."""
+        if iteration % self.cfg.every == 0 or not all(self.snapshots):
             for pool, policy in zip(self.snapshots, policies):
                 pool.append({k: v.detach().clone() for k, v in policy.state_dict().items()})
                 del pool[: max(0, len(pool) - self.cfg.size)]
