@@ -72,6 +72,7 @@ class MujocoCBatch:
         from mujoco import rollout
 
         self._mujoco = mujoco
+        self._newton = newton
         self.worlds, self.players = worlds, players
         self.substeps = sim.substeps
         self.sample_every = sim.contact_sample_every
@@ -149,6 +150,10 @@ class MujocoCBatch:
         self._strike_player = wp.array(np.array([p for _, _, p in strike_pairs], np.int32), dtype=wp.int32, device="cpu")
         self._ground_player = wp.array(np.array([p for _, p in ground_shapes], np.int32), dtype=wp.int32, device="cpu")
         self._ground_offset = len(strike_pairs) * STRIKE_CONTACTS * 3
+        sampled = [i for i in range(self.substeps) if (i + 1) % self.sample_every == 0 or i == self.substeps - 1]
+        self._sampled = wp.array(np.array(sampled, np.int32), dtype=wp.int32, device="cpu")
+        self._joints_per_world = model.joint_count // worlds
+        self._dof_ref = getattr(getattr(model, "mujoco", None), "dof_ref", None)
 
     def _check_geom_names(self, m, labels) -> None:
         for g in range(m.ngeom):
@@ -181,10 +186,8 @@ class MujocoCBatch:
         self._to_newton(state)
         if strike_force is None:
             return
-        sampled = [i for i in range(self.substeps) if (i + 1) % self.sample_every == 0 or i == self.substeps - 1]
         wp.launch(strike_forces_from_sensors, dim=(self.worlds, self.players),
-                  inputs=[self._sensor_wp, wp.array(np.array(sampled, np.int32), dtype=wp.int32, device="cpu"),
-                          self._strike_player, STRIKE_CONTACTS],
+                  inputs=[self._sensor_wp, self._sampled, self._strike_player, STRIKE_CONTACTS],
                   outputs=[strike_force], device="cpu")
         wp.launch(ground_contact_flags, dim=(self.worlds, self.players),
                   inputs=[self._sensor_wp, self.substeps - 1, self._ground_offset, self._ground_player],
@@ -196,17 +199,14 @@ class MujocoCBatch:
         np.copyto(self._qpos32.numpy(), self.state[:, self._qpos])
         np.copyto(self._qvel32.numpy(), self.state[:, self._qvel])
         model, ts = self.model, self.template_solver
-        joints = model.joint_count // self.worlds
-        dof_ref = getattr(getattr(model, "mujoco", None), "dof_ref", None)
+        joints, dof_ref = self._joints_per_world, self._dof_ref
         wp.launch(convert_mj_coords_to_warp_kernel, dim=(self.worlds, joints),
                   inputs=[self._qpos32, self._qvel32, joints, model.joint_type, model.joint_q_start,
                           model.joint_qd_start, model.joint_dof_dim, model.joint_child, model.joint_X_p,
                           model.joint_X_c, model.body_com, dof_ref, model.body_flags, state.joint_q,
                           state.joint_qd, ts.mj_q_start, ts.mj_qd_start],
                   outputs=[state.joint_q, state.joint_qd], device="cpu")
-        import newton
-
-        newton.eval_fk(model, state.joint_q, state.joint_qd, state)
+        self._newton.eval_fk(model, state.joint_q, state.joint_qd, state)
 
     # ------------------------------------------------------------------ resets / checkpoints
     def reset(self, mask: np.ndarray, state) -> None:
@@ -214,8 +214,7 @@ class MujocoCBatch:
         from newton._src.solvers.mujoco.kernels import convert_warp_coords_to_mj_kernel
 
         model, ts = self.model, self.template_solver
-        joints = model.joint_count // self.worlds
-        dof_ref = getattr(getattr(model, "mujoco", None), "dof_ref", None)
+        joints, dof_ref = self._joints_per_world, self._dof_ref
         wp.launch(convert_warp_coords_to_mj_kernel, dim=(self.worlds, joints),
                   inputs=[state.joint_q, state.joint_qd, None, joints, model.joint_type, model.joint_q_start,
                           model.joint_qd_start, model.joint_dof_dim, model.joint_child, model.joint_X_p,

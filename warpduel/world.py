@@ -204,11 +204,7 @@ class DuelWorld:
         template = self._scene(newton, 1)
         per_player = self._player_builder.shape_count
         first = int(template.shape_world_start.numpy()[0]) + self._arena_shape_count
-        labels = self._player_builder.shape_label
-
-        def local(role):
-            wanted = set(self.character.role_shapes[role])
-            return [i for i, label in enumerate(labels) if label in wanted]
+        local = self._role_shapes_of_player
 
         def shape(p, i):
             return first + p * per_player + i
@@ -226,10 +222,14 @@ class DuelWorld:
         self.strike_force = wp.zeros(rows, dtype=wp.float32)
         self.fallen = wp.zeros(rows, dtype=wp.int32)
 
+    def _role_shapes_of_player(self, role: str) -> list[int]:
+        """Indices, within one player's shapes, of those tagged ``role``."""
+        wanted = set(self.character.role_shapes[role])
+        return [i for i, label in enumerate(self._player_builder.shape_label) if label in wanted]
+
     def _shape_indices(self, role: str) -> list[int]:
         """Model shape indices of every player's shapes tagged ``role``, all worlds."""
-        wanted = set(self.character.role_shapes[role])
-        local = [i for i, label in enumerate(self._player_builder.shape_label) if label in wanted]
+        local = self._role_shapes_of_player(role)
         per_player = self._player_builder.shape_count
         starts = self.model.shape_world_start.numpy()
         out = []
