@@ -108,8 +108,18 @@ case ${1:-} in
       | tee -a "$OUT/bench_settings.jsonl"
     timeout 200 $W bench --train --worlds 4096 --iterations 3 --json --profile "$OUT/profile.txt" 2>/dev/null \
       | tee "$OUT/bench_train.jsonl" ;;
+  bench-compare)  # bench-default, with the graphed update checked first and the eager one timed beside it
+    timeout 150 python3 -m tests.test_cuda_graph > "$OUT/cuda_graph_test.txt" 2>&1; rc=$?; tail -3 "$OUT/cuda_graph_test.txt"
+    [ $rc -eq 0 ] && GRAPH="" || GRAPH="--set ppo.cuda_graph=false"  # a failing graph path is not benchmarked
+    timeout 150 $W bench --sport boxing --worlds 4096,8192 --json 2>/dev/null | sed 's/^{/{"setting": "default", /' \
+      | tee -a "$OUT/bench_settings.jsonl"
+    timeout 200 $W bench --train --worlds 4096 --iterations 3 --json --profile "$OUT/profile.txt" $GRAPH 2>"$OUT/bench_train.err" \
+      | tee "$OUT/bench_train.jsonl"; tail -3 "$OUT/bench_train.err"
+    timeout 200 $W bench --train --worlds 4096 --iterations 3 --json --profile "$OUT/profile_eager.txt" \
+      --set ppo.cuda_graph=false --set ppo.tf32=false 2>/dev/null | sed 's/^{/{"update": "eager fp32", /' \
+      | tee "$OUT/bench_train_eager.jsonl" ;;
   pretrain-both)
     train pretrain boxing pre_boxing "${PRE_MIN:-3}" --motion .data/boxing_cmu.npz --config $PRE
     train pretrain fencing pre_fencing "${PRE_MIN2:-2.5}" --config $PRE ;;
-  *) echo "usage: $0 first|second|third|pretrain-both|pre-pair|transfer-pair|transfer-bouts|all-short|solo-ratio|bouts|bench-settings|bench-default"; exit 2 ;;
+  *) echo "usage: $0 first|second|third|pretrain-both|pre-pair|transfer-pair|transfer-bouts|all-short|solo-ratio|bouts|bench-settings|bench-default|bench-compare"; exit 2 ;;
 esac

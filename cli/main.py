@@ -99,7 +99,8 @@ def bench(
     character: Optional[Path] = typer.Option(
         None, help="A character USD of your own (same conventions as assets/usd/boxer.usda)."),
     config: Optional[Path] = typer.Option(None, help="TOML file with \\[sim] / \\[sport] overrides."),
-    set_: list[str] = typer.Option([], "--set", help="Override one setting, e.g. --set sim.use_mujoco_contacts=false."),
+    set_: list[str] = typer.Option([], "--set", help="Override one setting, e.g. --set sim.use_mujoco_contacts=false "
+                                    "(with --train also ppo.…, e.g. --set ppo.cuda_graph=false)."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object per row instead of a table."),
     train: bool = typer.Option(False, "--train", help="Instead: a short pretraining and transfer on this device "
                                "(default 4096 worlds on a GPU, 64 on the CPU); samples/s, the raw step rate "
@@ -124,7 +125,13 @@ def bench(
     cfg = WorldConfig(sport=sport_config(sport), sim=SimConfig())
     if config is not None:
         cfg = load_toml(cfg, config)
-    cfg = replace_from_mapping(cfg, parse_overrides(set_), "--set")
+    overrides = parse_overrides(set_)
+    ppo_changes = overrides.pop("ppo", None)  # --train only: how the short trainings learn
+    if ppo_changes is not None and not train:
+        raise WarpduelError("--set ppo.… changes the PPO update of --train", hint="add --train")
+    if ppo_changes is not None and not isinstance(ppo_changes, dict):
+        raise WarpduelError("--set ppo must name a field, e.g. --set ppo.cuda_graph=false")
+    cfg = replace_from_mapping(cfg, overrides, "--set")
     cfg.sim.validate()
     sport_cfg = cfg.sport
     if character is not None:
@@ -145,7 +152,7 @@ def bench(
 
             check_output_path(profile, (".txt",))
             profile.write_text("")
-        _bench_train(cfg.sport.name, worlds, device, iterations, cfg.sim, as_json, profile)
+        _bench_train(cfg.sport.name, worlds, device, iterations, cfg.sim, as_json, profile, ppo_changes)
         return
     rows = []
     with console.status("benchmarking…", spinner="dots") if not as_json else _nullcontext():
@@ -166,17 +173,19 @@ def bench(
 
 
 def _bench_train(sport: str, worlds: Optional[str], device: str, iterations: int, sim, as_json: bool,
-                 profile: Optional[Path] = None) -> None:
-    from warpduel.bench_train import bench_training
+                 profile: Optional[Path] = None, ppo: Optional[dict] = None) -> None:
+    from warpduel.bench_train import _ppo, bench_training
 
     if iterations < 1:
         raise WarpduelError(f"--iterations must be at least 1, got {iterations}")
+    if ppo:
+        _ppo(1, 1, ppo)  # refuse an unknown field before anything is built
     _limit_cpu_threads(device)  # torch threads as `pretrain` / `transfer` set them: their rate, not another
     counts = _parse_worlds(worlds or ("4096" if device.startswith("cuda") else "64"))
     rows = []
     for n in counts:
         with console.status(f"training {sport} on {n} worlds…", spinner="dots") if not as_json else _nullcontext():
-            for row in bench_training(sport, n, device, iterations=iterations, sim=sim, profile=profile):
+            for row in bench_training(sport, n, device, iterations=iterations, sim=sim, profile=profile, ppo=ppo):
                 rows.append(row)
                 if as_json:
                     print(json.dumps(row.as_dict()), flush=True)

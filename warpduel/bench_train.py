@@ -17,7 +17,7 @@ import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
-from warpduel.config import SimConfig, sport_config
+from warpduel.config import SimConfig, replace_from_mapping, sport_config
 from warpduel.learn.config import PPOConfig
 
 
@@ -41,12 +41,14 @@ class TrainBenchRow:
         return dict(self.__dict__)
 
 
-def _ppo(worlds: int, steps: int) -> PPOConfig:
+def _ppo(worlds: int, steps: int, changes: dict | None = None) -> PPOConfig:
     """pretrain-short's PPO settings at ``steps`` per world: 5 epochs of 6 minibatches (per
-    learning player: in transfer each player's PPO learns from its own worlds × steps samples)."""
+    learning player: in transfer each player's PPO learns from its own worlds × steps samples),
+    with ``changes`` (``--set ppo.…``, e.g. cuda_graph=false to time the eager update)."""
     samples = worlds * steps
-    return PPOConfig(steps_per_env=steps, minibatch_size=max(1, samples // 6), epochs=5, lr=5e-5,
-                     adaptive_lr=True, target_kl=0.05, lr_min=5e-6, lr_max=2e-4)
+    cfg = PPOConfig(steps_per_env=steps, minibatch_size=max(1, samples // 6), epochs=5, lr=5e-5,
+                    adaptive_lr=True, target_kl=0.05, lr_min=5e-6, lr_max=2e-4)
+    return replace_from_mapping(cfg, changes or {}, "--set ppo") if changes else cfg
 
 
 def _rates(rows: list[dict]) -> dict[str, float]:
@@ -82,12 +84,12 @@ class _Profile:
 
 
 def bench_pretrain(sport: str, worlds: int, device: str, iterations: int, steps: int, sim: SimConfig,
-                   profile: Path | None = None) -> dict[str, float]:
+                   profile: Path | None = None, ppo: dict | None = None) -> dict[str, float]:
     from warpduel.pretrain import PretrainConfig, pretrain
     from warpduel.policy import PolicyConfig
 
     cfg = PretrainConfig(sport=sport, worlds=worlds, iterations=iterations + 1, checkpoint_every=10**6,
-                         sim=sim, ppo=_ppo(worlds, steps),
+                         sim=sim, ppo=_ppo(worlds, steps, ppo),
                          policy=dataclasses.replace(PolicyConfig.for_sport(sport), action_std=0.05))
     rows: list[dict] = []
     hook = _Profile(profile, f"pretrain {sport}, {worlds} worlds, {device}", device)
@@ -97,7 +99,7 @@ def bench_pretrain(sport: str, worlds: int, device: str, iterations: int, steps:
 
 
 def bench_transfer(sport: str, worlds: int, device: str, iterations: int, steps: int, sim: SimConfig,
-                   profile: Path | None = None) -> dict[str, float]:
+                   profile: Path | None = None, ppo: dict | None = None) -> dict[str, float]:
     from importlib import resources
 
     from warpduel.players import read_decoder
@@ -105,7 +107,7 @@ def bench_transfer(sport: str, worlds: int, device: str, iterations: int, steps:
 
     decoder = Path(str(resources.files("warpduel.assets").joinpath(f"policies/{sport}_imitation.pt")))
     cfg = TransferConfig(sport=sport, source=str(decoder), worlds=worlds, iterations=iterations + 1,
-                         checkpoint_every=10**6, sim=sim, ppo=_ppo(worlds, steps))
+                         checkpoint_every=10**6, sim=sim, ppo=_ppo(worlds, steps, ppo))
     # self-play simulates the decoder's physics (the default settings take them): time those raw
     cfg = physics_of_decoder(cfg, decoder, read_decoder(decoder), resume=False)
     rows: list[dict] = []
@@ -116,15 +118,17 @@ def bench_transfer(sport: str, worlds: int, device: str, iterations: int, steps:
 
 
 def bench_training(sport: str, worlds: int, device: str, *, stages=("pretrain", "transfer"), iterations: int = 3,
-                   steps: int = 24, raw_steps: int = 5, sim: SimConfig | None = None, profile: Path | None = None):
-    """Yield one :class:`TrainBenchRow` per stage; ``profile``: append each stage's profile table there."""
+                   steps: int = 24, raw_steps: int = 5, sim: SimConfig | None = None, profile: Path | None = None,
+                   ppo: dict | None = None):
+    """Yield one :class:`TrainBenchRow` per stage; ``profile``: append each stage's profile table there;
+    ``ppo``: changes to the PPO settings (a mapping of PPOConfig fields)."""
     from warpduel.bench import bench_one
 
     sim = sim or SimConfig()
     for stage in stages:
         players = 1 if stage == "pretrain" else 2
         run = bench_pretrain if stage == "pretrain" else bench_transfer
-        rates = run(sport, worlds, device, iterations, steps, sim, profile)
+        rates = run(sport, worlds, device, iterations, steps, sim, profile, ppo)
         # the raw step of the physics the stage trained under (a transfer takes its decoder's)
         raw = bench_one(sport_config(sport), worlds, device, raw_steps, sim=rates["sim"], players=players, repeats=2)
         world_steps = rates["samples_per_s"] / players  # every player of a transfer world learns

@@ -41,6 +41,10 @@ class PPOConfig:
     lr_factor: float = 1.5
     lr_min: float = 1e-6
     lr_max: float = 1e-2
+    # How the update runs on a GPU, not what it computes (docs/training.md#speed): each minibatch
+    # step replayed as one CUDA graph (one process only), and TF32 tensor cores for float32 matmuls.
+    cuda_graph: bool = True
+    tf32: bool = True
 
     def samples_per_iter(self, num_envs: int, world_size: int = 1) -> int:
         """Samples one iteration collects on all ranks together."""

@@ -26,6 +26,7 @@ from warpduel.errors import WarpduelError
 from warpduel.learn import cpu_threads
 from warpduel.learn.checkpoint import load_checkpoint, save_checkpoint
 from warpduel.learn.config import PPOConfig
+from warpduel.learn.cuda_graph import GraphedStep, gather_into, static_like
 from warpduel.learn.distributed import Communicator, rank_seed
 from warpduel.learn.normalizer import Moments
 from warpduel.learn.rollout import Collector, RolloutBuffer, VecEnv, compute_gae, summarize
@@ -58,7 +59,20 @@ class PPO:
         self.emulate_ranks = emulate_ranks
         # Every parameter, frozen or not: Adam skips those whose grad is None (a frozen decoder,
         # a constant std), and unfreezing later needs no new optimiser.
-        self.optimizer = torch.optim.Adam(policy.parameters(), lr=cfg.lr, eps=cfg.adam_eps)
+        device = next(policy.parameters()).device
+        # One process on a GPU: each minibatch step is replayed as a CUDA graph (GraphedStep), with
+        # Adam's state, step count and learning rate on the device (the KL rule then needs no host
+        # sync). Under DD-PPO the gradient all-reduce stays eager.
+        self.graphed = cfg.cuda_graph and device.type == "cuda" and self.comm.world_size == 1
+        if device.type == "cuda":
+            # TF32 tensor cores for float32 matmuls (process-wide: the rollout's inference too).
+            torch.backends.cuda.matmul.allow_tf32 = cfg.tf32
+            torch.backends.cudnn.allow_tf32 = cfg.tf32
+        self._lr_t = torch.tensor(float(cfg.lr), device=device) if self.graphed else None
+        self.optimizer = torch.optim.Adam(policy.parameters(), lr=self._lr_t if self.graphed else cfg.lr,
+                                          eps=cfg.adam_eps, capturable=self.graphed)
+        self._graph = GraphedStep(self._static_step, lambda: self.optimizer.zero_grad(set_to_none=True))
+        self._static: dict[str, Any] = {}
         # Minibatch order: the *same* seed on every rank (not seed+rank). Ranks hold different
         # data, so identical index patterns cost nothing, and it lets `emulate_ranks` reproduce
         # every rank's minibatches from one generator.
@@ -67,9 +81,12 @@ class PPO:
 
     @property
     def lr(self) -> float:
-        return self.optimizer.param_groups[0]["lr"]
+        return float(self.optimizer.param_groups[0]["lr"])  # a device tensor when graphed: one sync
 
     def _set_lr(self, lr: float) -> None:
+        if self.graphed:
+            self._lr_t.fill_(float(lr))
+            lr = self._lr_t  # the tensor the captured Adam step reads
         for g in self.optimizer.param_groups:
             g["lr"] = lr
 
@@ -136,41 +153,11 @@ class PPO:
         policy.train()
         for _ in range(cfg.epochs):
             for idx in self._minibatches(n_local, device):
-                mb = {k: v[idx] for k, v in data.items()}
-                out = policy.evaluate(mb["obs"], mb["omega_prev"], mb["actions"])
-                log_ratio = out.log_prob - mb["log_probs"]
-                ratio = torch.exp(log_ratio)
-                surr = torch.minimum(ratio * mb["adv"], torch.clamp(ratio, 1 - cfg.clip, 1 + cfg.clip) * mb["adv"])
-                policy_loss = -surr.mean()
-                if cfg.value_clip is not None:
-                    v_clip = mb["values"] + torch.clamp(out.value - mb["values"], -cfg.value_clip, cfg.value_clip)
-                    value_loss = torch.maximum((out.value - mb["ret"]) ** 2, (v_clip - mb["ret"]) ** 2).mean()
+                if self.graphed:
+                    self._graphed_step(data, idx, old_log_std, sums)
                 else:
-                    value_loss = ((out.value - mb["ret"]) ** 2).mean()
-                entropy = out.entropy.mean()
-                loss = policy_loss + cfg.value_coef * value_loss - cfg.entropy_coef * entropy
-
-                self.optimizer.zero_grad(set_to_none=True)
-                loss.backward()
-                with torch.no_grad():
-                    # Exact KL(old‖new) of the two Gaussians, not a sampled estimate: the k3
-                    # estimate e^r − 1 − r is heavy-tailed (GPU boxing runs reported 4e5 from a few
-                    # tail samples), and its spikes threw the adaptive lr to its floor.
-                    kl = gaussian_kl(mb["means"], old_log_std, out.mean, policy.log_std).mean()
-                    clip_frac = ((ratio - 1).abs() > cfg.clip).float().mean()
-                kl = comm.all_reduce_gradients(params, extra=kl.reshape(1))[0]
-                if cfg.max_grad_norm is not None:
-                    actor, critic = groups
-                    grad_norm = torch.nn.utils.clip_grad_norm_(actor, cfg.max_grad_norm)  # reported
-                    if critic:
-                        torch.nn.utils.clip_grad_norm_(critic, cfg.max_grad_norm)
-                else:
-                    grad_norm = torch.zeros((), device=device)
-                if cfg.adaptive_lr:
-                    self._adapt_lr(float(kl))  # host sync, but only when the option is on
-                self.optimizer.step()
-                with torch.no_grad():
-                    sums += torch.stack([policy_loss, value_loss, entropy, kl, clip_frac, grad_norm]).detach().double()
+                    mb = {k: v[idx] for k, v in data.items()}
+                    self._step(mb, old_log_std, sums, params, groups)
                 n_steps += 1
         policy.eval()
         self._check_finite(sums, params)
@@ -186,6 +173,79 @@ class PPO:
         metrics = comm.reduce_metrics(local)
         metrics.update(lr=self.lr, explained_variance=explained, minibatch_steps=float(n_steps))
         return metrics
+
+    def _step(self, mb: dict[str, torch.Tensor], old_log_std: torch.Tensor, sums: torch.Tensor,
+              params: list[torch.Tensor], groups: tuple[list[torch.Tensor], list[torch.Tensor]]) -> None:
+        """One minibatch: loss → backward → all-reduce grads (+KL) → clip → lr rule → Adam; the
+        six statistics are added to ``sums``. No host sync when graphed (the lr rule runs on the device)."""
+        cfg, policy = self.cfg, self.policy
+        out = policy.evaluate(mb["obs"], mb["omega_prev"], mb["actions"])
+        log_ratio = out.log_prob - mb["log_probs"]
+        ratio = torch.exp(log_ratio)
+        surr = torch.minimum(ratio * mb["adv"], torch.clamp(ratio, 1 - cfg.clip, 1 + cfg.clip) * mb["adv"])
+        policy_loss = -surr.mean()
+        if cfg.value_clip is not None:
+            v_clip = mb["values"] + torch.clamp(out.value - mb["values"], -cfg.value_clip, cfg.value_clip)
+            value_loss = torch.maximum((out.value - mb["ret"]) ** 2, (v_clip - mb["ret"]) ** 2).mean()
+        else:
+            value_loss = ((out.value - mb["ret"]) ** 2).mean()
+        entropy = out.entropy.mean()
+        loss = policy_loss + cfg.value_coef * value_loss - cfg.entropy_coef * entropy
+
+        self.optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        with torch.no_grad():
+            # Exact KL(old‖new) of the two Gaussians, not a sampled estimate: the k3
+            # estimate e^r − 1 − r is heavy-tailed (GPU boxing runs reported 4e5 from a few
+            # tail samples), and its spikes threw the adaptive lr to its floor.
+            kl = gaussian_kl(mb["means"], old_log_std, out.mean, policy.log_std).mean()
+            clip_frac = ((ratio - 1).abs() > cfg.clip).float().mean()
+        kl = self.comm.all_reduce_gradients(params, extra=kl.reshape(1))[0]
+        if cfg.max_grad_norm is not None:
+            actor, critic = groups
+            grad_norm = torch.nn.utils.clip_grad_norm_(actor, cfg.max_grad_norm)  # reported
+            if critic:
+                torch.nn.utils.clip_grad_norm_(critic, cfg.max_grad_norm)
+        else:
+            grad_norm = torch.zeros((), device=sums.device)
+        if cfg.adaptive_lr:
+            if self.graphed:
+                self._adapt_lr_on_device(kl)
+            else:
+                self._adapt_lr(float(kl))  # host sync, but only when the option is on
+        self.optimizer.step()
+        with torch.no_grad():
+            sums += torch.stack([policy_loss, value_loss, entropy, kl, clip_frac, grad_norm]).detach().double()
+
+    def _graphed_step(self, data: dict[str, torch.Tensor], idx: torch.Tensor, old_log_std: torch.Tensor,
+                      sums: torch.Tensor) -> None:
+        """``_step`` on static buffers, replayed as a CUDA graph: the minibatch's rows are copied
+        into them first; the step's statistics go to a static accumulator, added to ``sums`` here."""
+        st = self._static
+        shapes = tuple((k, tuple(v.shape[1:]), v.dtype) for k, v in data.items()) + (("rows", idx.shape[0]),)
+        if st.get("shapes") != shapes:
+            st.clear()
+            st.update(shapes=shapes, mb=static_like(data, idx.shape[0]), sums=torch.zeros_like(sums),
+                      old_log_std=torch.empty_like(old_log_std))
+            self._graph.invalidate()
+        gather_into(st["mb"], data, idx)
+        st["old_log_std"].copy_(old_log_std)
+        st["sums"].zero_()
+        trainable = tuple(p.requires_grad for p in self.policy.parameters())
+        self._graph((shapes, trainable))
+        sums += st["sums"]
+
+    def _static_step(self) -> None:
+        st = self._static
+        self._step(st["mb"], st["old_log_std"], st["sums"], self._trainable(), self._clip_groups())
+
+    def _adapt_lr_on_device(self, kl: torch.Tensor) -> None:
+        """``_adapt_lr``'s rule on the device tensor the captured Adam step reads."""
+        cfg, lr = self.cfg, self._lr_t
+        down = torch.clamp(lr / cfg.lr_factor, min=cfg.lr_min)
+        up = torch.clamp(lr * cfg.lr_factor, max=cfg.lr_max)
+        new = torch.where(kl > 2.0 * cfg.target_kl, down, torch.where(kl < 0.5 * cfg.target_kl, up, lr))
+        lr.copy_(new)
 
     @staticmethod
     def _check_finite(sums: torch.Tensor, params: list[torch.Tensor]) -> None:
@@ -207,13 +267,26 @@ class PPO:
         self._set_lr(lr)
 
     def state_dict(self) -> dict[str, Any]:
-        return {"optimizer": self.optimizer.state_dict(), "generator": self.generator.get_state(), "lr": self.lr}
+        # Saved in one form whichever way the steps ran (graphed: device step counts and lr), so
+        # that a checkpoint resumes on a GPU or a CPU alike.
+        opt = self.optimizer.state_dict()
+        opt = {"state": {i: {k: (v.detach().cpu() if k == "step" else v) for k, v in st.items()}
+                         for i, st in opt["state"].items()},
+               "param_groups": [{**g, "lr": float(g["lr"]), "capturable": False} for g in opt["param_groups"]]}
+        return {"optimizer": opt, "generator": self.generator.get_state(), "lr": self.lr}
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         if "optimizer" in state:
             self.optimizer.load_state_dict(state["optimizer"])
-        else:  # a compact campaign checkpoint (warpduel.campaign): fresh Adam moments, the saved lr
-            self._set_lr(float(state["lr"]))
+            for g in self.optimizer.param_groups:
+                g["capturable"] = self.graphed
+            for st in self.optimizer.state.values():
+                if "step" in st:  # capturable Adam keeps it on the parameters' device, eager on the CPU
+                    device = st["exp_avg"].device if self.graphed else "cpu"
+                    st["step"] = st["step"].detach().to(device=device, dtype=torch.float32)
+        # (a compact campaign checkpoint, warpduel.campaign, has no "optimizer": fresh Adam moments)
+        self._set_lr(float(state["lr"]))
+        self._graph.invalidate()  # the captured step read the optimiser state just replaced
         self.generator.set_state(state["generator"].cpu())
 
 

@@ -1,0 +1,99 @@
+"""The PPO update replayed as CUDA graphs computes what the eager update computes.
+
+The parity test needs a GPU (it skips elsewhere); on a GPU machine without pytest it also runs as
+``python3 -m tests.test_cuda_graph``. The learning-rate rule the graph runs on the device is
+checked against the host rule on the CPU.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import torch
+
+try:
+    import pytest
+
+    cuda_only = pytest.mark.skipif(not torch.cuda.is_available(), reason="needs a CUDA GPU")
+except ImportError:  # a bare GPU machine
+    pytest = None
+    cuda_only = lambda f: f  # noqa: E731
+
+from warpduel.learn import PPO, PPOConfig, Trainer
+from warpduel.policy import Policy, PolicyConfig
+
+POLICY = PolicyConfig(num_experts=4, body_dim=4, action_dim=2, encoder_hidden=(64, 64), expert_hidden=(64, 64),
+                      value_hidden=(64, 64))
+# adaptive lr on, so the device-side rule runs inside the graph; 4 epochs × 4 minibatches: the
+# graph is captured after 3 warm-up steps and replayed for the rest, then reused next iteration
+PPO_CFG = PPOConfig(lr=3e-3, epochs=4, minibatch_size=256, steps_per_env=16, adaptive_lr=True,
+                    target_kl=0.01, lr_min=1e-4, lr_max=1e-2, tf32=False)
+
+
+def test_device_lr_rule_is_the_host_rule():
+    cfg = dataclasses.replace(PPO_CFG, lr_min=1e-3, lr_max=4e-3)
+    ppo = PPO(Policy(8, POLICY), cfg)
+    for lr in (1e-3, 2e-3, 4e-3):
+        for kl in (0.0, 0.004, 0.01, 0.02, 0.03, 1.0):
+            ppo._set_lr(lr)
+            ppo._adapt_lr(kl)
+            want = ppo.lr
+            ppo._lr_t = torch.tensor(lr)
+            ppo._adapt_lr_on_device(torch.tensor(kl))
+            assert abs(float(ppo._lr_t) - want) <= 1e-6 * want, (lr, kl)  # float32 on the device
+            ppo._lr_t = None
+
+
+def _trainer(graphed: bool, device: str, seed: int = 0) -> Trainer:
+    from tests.toy_env import ToyConfig, ToyReachEnv
+
+    torch.manual_seed(seed)
+    env = ToyReachEnv(ToyConfig(num_envs=64, seed=seed), device=device)
+    policy = Policy(env.obs_dim, POLICY).to(device)
+    return Trainer(env, policy, dataclasses.replace(PPO_CFG, cuda_graph=graphed), seed=seed)
+
+
+@cuda_only
+def test_graphed_update_matches_eager_and_resumes_on_the_cpu(tmp_path=None):
+    eager, graphed = _trainer(False, "cuda:0"), _trainer(True, "cuda:0")
+    assert graphed.ppo.graphed and not eager.ppo.graphed
+    for _ in range(3):
+        m_e, m_g = eager.train_iteration(), graphed.train_iteration()
+        for k in ("policy_loss", "value_loss", "approx_kl", "grad_norm", "lr"):
+            assert abs(m_e[k] - m_g[k]) <= 1e-4 * max(1.0, abs(m_e[k])), (k, m_e[k], m_g[k])
+    assert graphed.ppo._graph.captures == 1  # recorded once, replayed across iterations
+    for (name, a), b in zip(eager.policy.state_dict().items(), graphed.policy.state_dict().values()):
+        assert torch.allclose(a, b, atol=1e-4, rtol=1e-3), name
+
+    # the saved optimiser state is the eager form: a CPU learner continues from it
+    state = graphed.ppo.state_dict()
+    assert all(isinstance(g["lr"], float) and not g["capturable"] for g in state["optimizer"]["param_groups"])
+    assert all(s["step"].device.type == "cpu" for s in state["optimizer"]["state"].values())
+    cpu = _trainer(False, "cpu")
+    cpu.policy.load_state_dict({k: v.cpu() for k, v in graphed.policy.state_dict().items()})
+    cpu.ppo.load_state_dict(state)
+    assert cpu.ppo.lr == graphed.ppo.lr
+    cpu.train_iteration()
+    # and back onto the GPU, graphed: the loaded state is re-captured
+    graphed.ppo.load_state_dict(cpu.ppo.state_dict())
+    graphed.train_iteration()
+    assert graphed.ppo._graph.captures == 2
+
+
+@cuda_only
+def test_freezing_the_decoder_recaptures():
+    tr = _trainer(True, "cuda:0")
+    tr.train_iteration()
+    before = {k: v.clone() for k, v in tr.policy.decoder.state_dict().items()}
+    tr.policy.freeze_decoder(True)
+    tr.train_iteration()
+    assert tr.ppo._graph.captures == 2
+    for k, v in tr.policy.decoder.state_dict().items():
+        assert torch.equal(v, before[k]), k  # a frozen decoder is not stepped by the captured Adam
+
+
+if __name__ == "__main__":
+    test_device_lr_rule_is_the_host_rule()
+    test_graphed_update_matches_eager_and_resumes_on_the_cpu()
+    test_freezing_the_decoder_recaptures()
+    print("cuda graph tests passed")
