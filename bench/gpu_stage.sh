@@ -96,13 +96,13 @@ case ${1:-} in
       bouts $s random random 100 bouts_${s}_random &
     done; wait
     tar -C "$OUT" -cf "$OUT/bouts.tar" $(cd "$OUT" && ls bouts_*) && (cd "$OUT" && rm -f bouts_*) ;;
-  bench-settings)  # issue numbers in one call: raw/env steps at 4096/8192 per physics setting, then --train
-    for st in 240:100:50 240:10:5 480:100:50; do IFS=: read -r hz it ls <<< "$st"
+  bench-settings)  # issue numbers in one call: raw/env steps at 4096/8192 per physics setting (SETTINGS="hz:it:ls ..."), then --train (NO_TRAIN=1: not)
+    for st in ${SETTINGS:-240:100:50 240:10:5 480:100:50}; do IFS=: read -r hz it ls <<< "$st"
       timeout 200 $W bench --sport boxing --worlds 4096,8192 --json --set sim.physics_hz=$hz \
         --set sim.iterations=$it --set sim.ls_iterations=$ls 2>/dev/null | sed "s/^{/{\"setting\": \"$st\", /" | tee -a "$OUT/bench_settings.jsonl"
     done
-    timeout 300 $W bench --train --worlds 4096 --iterations 3 --json --profile "$OUT/profile.txt" 2>/dev/null \
-      | tee "$OUT/bench_train.jsonl" ;;
+    [ -n "${NO_TRAIN:-}" ] || timeout 300 $W bench --train --worlds 4096 --iterations 3 --json --profile "$OUT/profile.txt" \
+      2>/dev/null | tee "$OUT/bench_train.jsonl" ;;
   bench-default)  # the issue's numbers at the default settings only, for a short device budget (~4 min)
     timeout 150 $W bench --sport boxing --worlds 4096,8192 --json 2>/dev/null | sed 's/^{/{"setting": "default", /' \
       | tee -a "$OUT/bench_settings.jsonl"
