@@ -151,8 +151,11 @@ class PPO:
         n_steps = 0
         old_log_std = policy.log_std.detach().clone()  # the σ the buffer's actions were drawn with
         policy.train()
-        for _ in range(cfg.epochs):
-            for idx in self._minibatches(n_local, device):
+        # every epoch's index sets drawn first and moved in one copy (a pageable copy waits for the
+        # GPU's queue: once per update, not once per epoch)
+        epochs = torch.stack([self._minibatches(n_local, "cpu") for _ in range(cfg.epochs)]).to(device)
+        for minibatches in epochs:
+            for idx in minibatches:
                 if self.graphed:
                     self._graphed_step(data, idx, old_log_std, sums)
                 else:
