@@ -20,6 +20,7 @@ except ImportError:  # a bare GPU machine
     cuda_only = lambda f: f  # noqa: E731
 
 from warpduel.learn import PPO, PPOConfig, Trainer
+from warpduel.learn.cuda_graph import GraphedStep
 from warpduel.policy import Policy, PolicyConfig
 
 POLICY = PolicyConfig(num_experts=4, body_dim=4, action_dim=2, encoder_hidden=(64, 64), expert_hidden=(64, 64),
@@ -53,17 +54,32 @@ def _trainer(graphed: bool, device: str, seed: int = 0) -> Trainer:
     return Trainer(env, policy, dataclasses.replace(PPO_CFG, cuda_graph=graphed), seed=seed)
 
 
+class _RunEachTime(GraphedStep):
+    """The graphed trainer's step run eagerly every time: what each replay must reproduce."""
+
+    def __call__(self, key) -> None:
+        self.step()
+
+
 @cuda_only
 def test_graphed_update_matches_eager_and_resumes_on_the_cpu(tmp_path=None):
-    eager, graphed = _trainer(False, "cuda:0"), _trainer(True, "cuda:0")
+    eager, graphed, reference = _trainer(False, "cuda:0"), _trainer(True, "cuda:0"), _trainer(True, "cuda:0")
     assert graphed.ppo.graphed and not eager.ppo.graphed
-    for _ in range(3):
-        m_e, m_g = eager.train_iteration(), graphed.train_iteration()
+    reference.ppo._graph = _RunEachTime(reference.ppo._static_step, lambda: None)
+    # capturable Adam rounds its bias correction in float32 (eager Adam: float64), so the graphed
+    # learner follows the eager one closely only in the first iteration (RL amplifies the rest) ...
+    m_e, m_g = eager.train_iteration(), graphed.train_iteration()
+    reference.train_iteration()
+    for k in ("policy_loss", "value_loss", "approx_kl", "grad_norm", "lr"):
+        assert abs(m_e[k] - m_g[k]) <= 1e-3 * max(1.0, abs(m_e[k])), (k, m_e[k], m_g[k])
+    # ... and its replays compute exactly what running the same step eagerly computes
+    for _ in range(2):
+        m_g, m_r = graphed.train_iteration(), reference.train_iteration()
         for k in ("policy_loss", "value_loss", "approx_kl", "grad_norm", "lr"):
-            assert abs(m_e[k] - m_g[k]) <= 1e-4 * max(1.0, abs(m_e[k])), (k, m_e[k], m_g[k])
+            assert abs(m_r[k] - m_g[k]) <= 1e-5 * max(1.0, abs(m_r[k])), (k, m_r[k], m_g[k])
     assert graphed.ppo._graph.captures == 1  # recorded once, replayed across iterations
-    for (name, a), b in zip(eager.policy.state_dict().items(), graphed.policy.state_dict().values()):
-        assert torch.allclose(a, b, atol=1e-4, rtol=1e-3), name
+    for (name, a), b in zip(reference.policy.state_dict().items(), graphed.policy.state_dict().values()):
+        assert torch.allclose(a, b, atol=1e-5, rtol=1e-4), name
 
     # the saved optimiser state is the eager form: a CPU learner continues from it
     state = graphed.ppo.state_dict()

@@ -288,7 +288,8 @@ class PPO:
                     device = st["exp_avg"].device if self.graphed else "cpu"
                     st["step"] = st["step"].detach().to(device=device, dtype=torch.float32)
         # (a compact campaign checkpoint, warpduel.campaign, has no "optimizer": fresh Adam moments)
-        self._set_lr(float(state["lr"]))
+        # (full checkpoints from before 2026-12-16 have no "lr": their optimiser's groups hold it)
+        self._set_lr(float(state["lr"] if "lr" in state else state["optimizer"]["param_groups"][0]["lr"]))
         self._graph.invalidate()  # the captured step read the optimiser state just replaced
         self.generator.set_state(state["generator"].cpu())
 
