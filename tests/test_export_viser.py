@@ -137,14 +137,20 @@ def screenshot_replay(page_path: Path, at: float, size=(1000, 700), page_png: Pa
             shown_time = page.locator(".mantine-NumberInput-input")
             toggle = slider.locator("xpath=..").locator("button").first  # the timeline's play / pause
 
-            def playing() -> bool:
+            def moves_within(ms: int) -> bool:
+                # the shown time changes within ms: a page starved of CPU may show no new frame for
+                # a second or more, so "no change in a short window" does not mean paused
                 t0 = shown_time.input_value()
-                page.wait_for_timeout(400)
-                return shown_time.input_value() != t0
+                for _ in range(ms // 100):
+                    page.wait_for_timeout(100)
+                    if shown_time.input_value() != t0:
+                        return True
+                return False
 
-            if playing():
+            if moves_within(10_000):  # playing (it starts so): pause once, never toggle blindly
                 toggle.click()  # pause first: a scrub under a busy CPU's playback lands frames late
-            assert not playing(), "the replay did not pause"
+            page.wait_for_timeout(300)  # a frame already on its way when the click landed
+            assert not moves_within(2_000), "the replay did not pause"
             page.mouse.click(box["x"] + at * box["width"], box["y"] + 0.5 * box["height"])
             page.wait_for_timeout(1000)
             for close in page.locator(".mantine-Notification-closeButton").all():
