@@ -108,15 +108,23 @@ case ${1:-} in
       | tee -a "$OUT/bench_settings.jsonl"
     timeout 200 $W bench --train --worlds 4096 --iterations 3 --json --profile "$OUT/profile.txt" 2>/dev/null \
       | tee "$OUT/bench_train.jsonl" ;;
-  bench-compare)  # bench-default, with the graphed update checked first and the eager one timed beside it
-    timeout 150 python3 -m tests.test_cuda_graph > "$OUT/cuda_graph_test.txt" 2>&1; echo "cuda graph test rc $?"; tail -3 "$OUT/cuda_graph_test.txt"
-    timeout 150 $W bench --sport boxing --worlds 4096,8192 --json 2>/dev/null | sed 's/^{/{"setting": "default", /' \
-      | tee -a "$OUT/bench_settings.jsonl"
-    timeout 200 $W bench --train --worlds 4096 --iterations 3 --json --profile "$OUT/profile.txt" 2>"$OUT/bench_train.err" \
-      | tee "$OUT/bench_train.jsonl"; tail -3 "$OUT/bench_train.err"
-    timeout 200 $W bench --train --worlds 4096 --iterations 3 --json --profile "$OUT/profile_eager.txt" \
+  bench-compare)  # the issue's numbers within BUDGET_S seconds, most needed first: the graphed update checked,
+    # raw/env steps at 4096/8192 (default settings), --train, the other settings' rows, the eager update beside it
+    t0=$SECONDS; left() { echo $(( ${BUDGET_S:-560} - (SECONDS - t0) )); }
+    timeout 90 python3 -m tests.test_cuda_graph > "$OUT/cuda_graph_test.txt" 2>&1; echo "cuda graph test rc $?"; tail -3 "$OUT/cuda_graph_test.txt"
+    settings_row() {  # hz:iterations:ls_iterations
+      IFS=: read -r hz it ls <<< "$1"
+      timeout "$2" $W bench --sport boxing --worlds 4096,8192 --json --set sim.physics_hz=$hz --set sim.iterations=$it \
+        --set sim.ls_iterations=$ls 2>/dev/null | sed "s/^{/{\"setting\": \"$1\", /" | tee -a "$OUT/bench_settings.jsonl"
+    }
+    settings_row 240:100:50 150
+    timeout $(( $(left) < 220 ? $(left) : 220 )) $W bench --train --worlds 4096 --iterations 3 --json --profile "$OUT/profile.txt" \
+      2>"$OUT/bench_train.err" | tee "$OUT/bench_train.jsonl"; tail -3 "$OUT/bench_train.err"
+    for st in 240:10:5 480:100:50; do [ "$(left)" -gt 70 ] && settings_row $st $(( $(left) < 100 ? $(left) : 100 )); done
+    [ "$(left)" -gt 150 ] && timeout $(left) $W bench --train --worlds 4096 --iterations 3 --json --profile "$OUT/profile_eager.txt" \
       --set ppo.cuda_graph=false --set ppo.tf32=false 2>/dev/null | sed 's/^{/{"update": "eager fp32", /' \
-      | tee "$OUT/bench_train_eager.jsonl" ;;
+      | tee "$OUT/bench_train_eager.jsonl"
+    echo "bench-compare took $(( SECONDS - t0 )) s" ;;
   pretrain-both)
     train pretrain boxing pre_boxing "${PRE_MIN:-3}" --motion .data/boxing_cmu.npz --config $PRE
     train pretrain fencing pre_fencing "${PRE_MIN2:-2.5}" --config $PRE ;;
