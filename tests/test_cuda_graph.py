@@ -45,6 +45,50 @@ def test_device_lr_rule_is_the_host_rule():
             ppo._lr_t = None
 
 
+def test_a_step_that_cannot_be_captured_runs_eagerly(monkeypatch):
+    """GraphedStep's schedule (warm-ups, capture, replays, recapture on a new key) and its fallback
+    when capture raises, on the CPU with torch.cuda's stream and graph calls stood in for."""
+    import contextlib
+    import warnings
+
+    class Stream:
+        def wait_stream(self, other):
+            pass
+
+    class Graph:
+        def replay(self):
+            calls.append("replay")
+
+    fail = {"on": False}
+
+    @contextlib.contextmanager
+    def capture(graph):
+        calls.append("capture")
+        if fail["on"]:
+            raise RuntimeError("operation not permitted when stream is capturing")
+        yield
+
+    monkeypatch.setattr(torch.cuda, "Stream", Stream)
+    monkeypatch.setattr(torch.cuda, "current_stream", lambda: Stream())
+    monkeypatch.setattr(torch.cuda, "stream", lambda s: contextlib.nullcontext())
+    monkeypatch.setattr(torch.cuda, "CUDAGraph", Graph)
+    monkeypatch.setattr(torch.cuda, "graph", capture)
+    calls: list[str] = []
+    g = GraphedStep(lambda: calls.append("step"), lambda: calls.append("zero_grad"))
+    for _ in range(5):
+        g("a")
+    assert calls == ["step"] * 3 + ["zero_grad", "capture", "step", "replay", "replay"] and g.captures == 1
+    calls.clear()
+    fail["on"] = True
+    with pytest.warns(UserWarning, match="runs eagerly from here on"):
+        for _ in range(5):
+            g("b")  # a new key: warm up and capture again — which now fails
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        g("b")  # warned once, at the failure
+    assert calls == ["step"] * 3 + ["zero_grad", "capture", "zero_grad", "step", "step", "step"] and g.failed
+
+
 def _trainer(graphed: bool, device: str, seed: int = 0) -> Trainer:
     from tests.toy_env import ToyConfig, ToyReachEnv
 
@@ -109,7 +153,7 @@ def test_freezing_the_decoder_recaptures():
 
 
 if __name__ == "__main__":
-    test_device_lr_rule_is_the_host_rule()
+    test_device_lr_rule_is_the_host_rule()  # (the fallback test needs pytest's monkeypatch)
     test_graphed_update_matches_eager_and_resumes_on_the_cpu()
     test_freezing_the_decoder_recaptures()
     print("cuda graph tests passed")

@@ -16,6 +16,7 @@ the captured step (replayed right after capture, which only records) and a repla
 
 from __future__ import annotations
 
+import warnings
 from typing import Any, Callable, Hashable
 
 import torch
@@ -33,6 +34,7 @@ class GraphedStep:
         self.key: Hashable = None
         self.warm = 0
         self.captures = 0  # how many times a graph was recorded (tests, benchmarks)
+        self.failed = False  # a capture raised: every later call runs the step eagerly
 
     def invalidate(self) -> None:
         """Forget the graph (the tensors it reads were replaced: a loaded optimiser state)."""
@@ -55,10 +57,21 @@ class GraphedStep:
                 self.step()
             torch.cuda.current_stream().wait_stream(side)
             return
-        self.before_capture()
-        graph = torch.cuda.CUDAGraph()
-        with torch.cuda.graph(graph):
+        if self.failed:
             self.step()
+            return
+        self.before_capture()
+        try:
+            graph = torch.cuda.CUDAGraph()
+            with torch.cuda.graph(graph):
+                self.step()
+        except RuntimeError as err:  # an op that cannot be captured (a torch or driver change): run eager
+            self.failed = True
+            warnings.warn(f"the PPO minibatch step could not be captured as a CUDA graph ({err}); "
+                          "it runs eagerly from here on (--set ppo.cuda_graph=false says so up front)")
+            self.before_capture()  # drop what the failed capture allocated
+            self.step()
+            return
         self.graph = graph
         self.captures += 1
         graph.replay()  # the capture recorded this call's step; now run it
