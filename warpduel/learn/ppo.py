@@ -154,10 +154,14 @@ class PPO:
         # every epoch's index sets drawn first and moved in one copy (a pageable copy waits for the
         # GPU's queue: once per update, not once per epoch)
         epochs = torch.stack([self._minibatches(n_local, "cpu") for _ in range(cfg.epochs)]).to(device)
+        if self.graphed:
+            sums = self._prepare_graph(data, epochs.shape[-1], old_log_std)  # the graph's own accumulator
+            key = (self._static["shapes"], tuple(p.requires_grad for p in policy.parameters()))
         for minibatches in epochs:
             for idx in minibatches:
                 if self.graphed:
-                    self._graphed_step(data, idx, old_log_std, sums)
+                    gather_into(self._static["mb"], data, idx)
+                    self._graph(key)
                 else:
                     mb = {k: v[idx] for k, v in data.items()}
                     self._step(mb, old_log_std, sums, params, groups)
@@ -220,23 +224,20 @@ class PPO:
         with torch.no_grad():
             sums += torch.stack([policy_loss, value_loss, entropy, kl, clip_frac, grad_norm]).detach().double()
 
-    def _graphed_step(self, data: dict[str, torch.Tensor], idx: torch.Tensor, old_log_std: torch.Tensor,
-                      sums: torch.Tensor) -> None:
-        """``_step`` on static buffers, replayed as a CUDA graph: the minibatch's rows are copied
-        into them first; the step's statistics go to a static accumulator, added to ``sums`` here."""
+    def _prepare_graph(self, data: dict[str, torch.Tensor], rows: int, old_log_std: torch.Tensor) -> torch.Tensor:
+        """The static buffers the captured ``_step`` reads (a minibatch of ``rows`` rows, copied in
+        before each replay; this update's σ) and writes (the statistics' sums, zeroed here, returned)."""
         st = self._static
-        shapes = tuple((k, tuple(v.shape[1:]), v.dtype) for k, v in data.items()) + (("rows", idx.shape[0]),)
+        shapes = tuple((k, tuple(v.shape[1:]), v.dtype) for k, v in data.items()) + (("rows", rows),)
         if st.get("shapes") != shapes:
             st.clear()
-            st.update(shapes=shapes, mb=static_like(data, idx.shape[0]), sums=torch.zeros_like(sums),
+            st.update(shapes=shapes, mb=static_like(data, rows),
+                      sums=torch.zeros(6, device=old_log_std.device, dtype=torch.float64),
                       old_log_std=torch.empty_like(old_log_std))
             self._graph.invalidate()
-        gather_into(st["mb"], data, idx)
         st["old_log_std"].copy_(old_log_std)
         st["sums"].zero_()
-        trainable = tuple(p.requires_grad for p in self.policy.parameters())
-        self._graph((shapes, trainable))
-        sums += st["sums"]
+        return st["sums"]
 
     def _static_step(self) -> None:
         st = self._static
