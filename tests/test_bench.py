@@ -100,13 +100,13 @@ def test_bench_train_prints_samples_raw_rate_and_ratio_per_stage(cli, monkeypatc
     bench_one = warpduel.bench.bench_one
     monkeypatch.setattr(warpduel.bench, "bench_one",
                         lambda *a, sim, **k: (raw_physics.append(sim.physics_hz), bench_one(*a, sim=sim, **k))[1])
-    out = cli("bench", "--train", "--sport", "fencing", "--worlds", "2", "--iterations", "1", "--device", "cpu",
+    out = cli("bench", "--train", "--sport", "boxing", "--worlds", "2", "--iterations", "1", "--device", "cpu",
               "--json")
     assert out.returncode == 0, out.stderr
     rows = [json.loads(line) for line in out.stdout.strip().splitlines()]
     assert [r["stage"] for r in rows] == ["pretrain", "transfer"]
     for r, players in zip(rows, (1, 2)):
-        assert r["sport"] == "fencing" and r["worlds"] == 2 and r["players"] == players and r["iterations"] == 1
+        assert r["sport"] == "boxing" and r["worlds"] == 2 and r["players"] == players and r["iterations"] == 1
         assert r["samples_per_s"] > 0 and r["raw_steps_per_s"] > 0
         assert abs(r["world_steps_per_s"] - r["samples_per_s"] / players) < 1e-6
         assert abs(r["ratio"] - r["world_steps_per_s"] / r["raw_steps_per_s"]) < 1e-9
@@ -118,7 +118,7 @@ def test_bench_train_prints_samples_raw_rate_and_ratio_per_stage(cli, monkeypatc
         assert metrics[-1]["samples"] == cfg.iterations * cfg.worlds * players * cfg.ppo.steps_per_env
         # samples/s is the timed iterations' median, the warm-up (compiles) left out
         assert r["samples_per_s"] == pytest.approx(statistics.median(m["samples_per_s"] for m in metrics[1:]))
-    # each stage's raw step at the physics it trained under: the shipped fencing decoder's (480 Hz,
+    # each stage's raw step at the physics it trained under: the shipped boxing decoder's (480 Hz,
     # files without a record) for the transfer, the default for the pretraining
     trained = [runs[r["stage"]][0].sim.physics_hz for r in rows]
     assert raw_physics == trained == [r["physics_hz"] for r in rows] == [240, 480]

@@ -265,13 +265,14 @@ def test_start_distance_drills_start_closer():
 
 
 def test_a_fencing_touch_counts_once(monkeypatch):
-    """The shipped red fencer wins from 1.5 m by a thrust whose blade stays on target for the
-    whole 0.3 s counter-touch window: one touch on the scoreboard, not one per control step."""
+    """The shipped red fencer wins from 1.5 m by one thrust (seed 4 of the 2026-12-17 fencers; from
+    seed 0 its blade leaves and retouches twice inside the 0.3 s counter-touch window, three touches):
+    one touch on the scoreboard, not one per control step of contact."""
     from warpduel.bout import shipped_policy
 
     monkeypatch.delenv("WARPDUEL_POLICY_DIR", raising=False)
     players = [load_player(str(shipped_policy("fencing", side)), "fencing") for side in ("red", "blue")]
-    bout = run_bouts("fencing", players, [(0, 1)], duration=3.0, seed=0, start_distance=1.5).bouts[0]
+    bout = run_bouts("fencing", players, [(0, 1)], duration=3.0, seed=4, start_distance=1.5).bouts[0]
     assert bout.winner == "red" and "touch" in bout.reasons, bout
     assert len(bout.touches[0]) == 1 and bout.touches[1] == []
 
