@@ -265,14 +265,77 @@ def test_start_distance_drills_start_closer():
 
 
 def test_a_fencing_touch_counts_once(monkeypatch):
-    """The shipped red fencer wins from 1.5 m by one thrust (seed 4 of the 2026-12-17 fencers; from
-    seed 0 its blade leaves and retouches twice inside the 0.3 s counter-touch window, three touches):
-    one touch on the scoreboard, not one per control step of contact."""
+    """The shipped red fencer wins from 1.5 m by one thrust whose blade leaves and retouches twice
+    inside the 0.3 s counter-touch window (seed 0 of the 2026-12-17 fencers): one touch on the
+    scoreboard, not one per contact."""
+
     from warpduel.bout import shipped_policy
 
     monkeypatch.delenv("WARPDUEL_POLICY_DIR", raising=False)
     players = [load_player(str(shipped_policy("fencing", side)), "fencing") for side in ("red", "blue")]
-    bout = run_bouts("fencing", players, [(0, 1)], duration=3.0, seed=4, start_distance=1.5).bouts[0]
+    bout = run_bouts("fencing", players, [(0, 1)], duration=3.0, seed=0, start_distance=1.5).bouts[0]
+    assert bout.winner == "red" and "touch" in bout.reasons, bout
+    assert len(bout.touches[0]) == 1 and bout.touches[1] == []
+
+
+class _HeldThrust(torch.nn.Module):
+    """Scripted fencer: levels its blade (right shoulder forward, tests/test_fencing_env.py) and
+    holds it there every step."""
+
+    def __init__(self, action_dim: int, shoulder: int):
+        super().__init__()
+        self.action = torch.zeros(action_dim)
+        self.action[shoulder] = -1.57
+
+    def initial_state(self, n, device):
+        return torch.zeros(n, 1, device=device)
+
+    def act(self, obs, state, deterministic=True):
+        from types import SimpleNamespace
+
+        return SimpleNamespace(actions=self.action.expand(len(obs), -1).clone(), omega_hat=state)
+
+    def reset_state(self, state, reset):
+        return state
+
+
+def test_a_blade_held_on_target_is_one_touch():
+    """A scripted blade rests on the opponent's chest through the 0.3 s counter-touch window,
+    bouncing (contact on and off, step after step): the scoreboard shows the judge's one touch."""
+    import dataclasses
+
+    from tests.conftest import THRUST_DISTANCE
+    from tests.test_boxing_env import set_joint_state
+    from warpduel.bout import Player, competition_config
+    from warpduel.envs.factory import make_competition_env
+
+    rules = dataclasses.replace(competition_config("fencing", 2.0, THRUST_DISTANCE), start_jitter_pos=0.0,
+                                start_jitter_yaw=0.0)
+    env = make_competition_env("fencing", 1, device="cpu", seed=5, config=rules)
+    plain_reset, plain_step = env.reset, env.step
+
+    def reset_in_line():  # the blade hand in line with the opponent's chest, as in the env's thrust test
+        plain_reset()
+        q, qd = env.world.default_joint_state()
+        q[:, 1, 1] -= 0.21
+        set_joint_state(env, q, qd)
+        env._prev_qd.assign(env.world.state_0.joint_qd)
+        env._observe()
+        return env.obs_t
+
+    contact_steps = []
+
+    def step_noting_contact(actions):
+        out = plain_step(actions)
+        contact_steps.append(bool(out[4]["touch"][0, 0]))
+        return out
+
+    env.reset, env.step = reset_in_line, step_noting_contact
+    thruster = Player("held thrust", _HeldThrust(env.action_dim, env.world.layout.action_index("rshoulder", 1)))
+    bout = run_bouts("fencing", [thruster, load_player("random", "fencing")], [(0, 1)], duration=2.0, seed=5,
+                     env=env, start_distance=THRUST_DISTANCE).bouts[0]
+    assert sum(contact_steps) >= 4 and any(a and not b for a, b in zip(contact_steps[1:], contact_steps)), \
+        contact_steps  # several contact steps, and contact that came back after leaving
     assert bout.winner == "red" and "touch" in bout.reasons, bout
     assert len(bout.touches[0]) == 1 and bout.touches[1] == []
 

@@ -269,7 +269,6 @@ def _play(env, sport, players, pairs, groups, duration, seed, record, dev, gen, 
     fell = np.zeros((E, 2), bool)
     poses = world.link_poses()
     closest = _root_distance(poses)
-    prev_contact = np.zeros((E, 2), bool)
     views = world.torch_views()
     frames, forces, events = [], [], []
     if record:
@@ -290,10 +289,9 @@ def _play(env, sport, players, pairs, groups, duration, seed, record, dev, gen, 
                 a, g[3] = out.actions, out.omega_hat
             actions[idx, side] = a
         obs, _, term, trunc, info = env.step(actions)
-        contact = info["touch"].cpu().numpy().astype(bool)
-        # a touch is the first step of a valid contact: a fencer's blade resting on the target for
-        # the 0.3 s counter-touch window is one touch, not ten (boxing's cool-down already spaces them)
-        touch, prev_contact = contact & ~prev_contact, contact
+        # the judge's scoreboard: a fencer's blade resting on (or bouncing on) the target through the
+        # 0.3 s counter-touch window is its one touch; boxing's cool-down spaces its touches
+        touch = info["scored"].cpu().numpy() > 0
         dmg = info["damage"].cpu().numpy().astype(np.float64)
         force = views["strike_force"].cpu().numpy().reshape(E, 2).astype(np.float64)
         fin = (term | trunc).cpu().numpy().astype(bool)
