@@ -147,16 +147,18 @@ class PPO:
         comm.assert_same(n_local, "samples per rank", device)
         params = self._trainable()
         groups = self._clip_groups()
-        sums = torch.zeros(6, device=device, dtype=torch.float64)  # device accumulators: no sync per step
         n_steps = 0
         old_log_std = policy.log_std.detach().clone()  # the σ the buffer's actions were drawn with
         policy.train()
         # every epoch's index sets drawn first and moved in one copy (a pageable copy waits for the
         # GPU's queue: once per update, not once per epoch)
         epochs = torch.stack([self._minibatches(n_local, "cpu") for _ in range(cfg.epochs)]).to(device)
+        # device accumulators (no sync per step); a graph replays into its own
         if self.graphed:
-            sums = self._prepare_graph(data, epochs.shape[-1], old_log_std)  # the graph's own accumulator
+            sums = self._prepare_graph(data, epochs.shape[-1], old_log_std)
             key = (self._static["shapes"], tuple(p.requires_grad for p in policy.parameters()))
+        else:
+            sums = torch.zeros(6, device=device, dtype=torch.float64)
         for minibatches in epochs:
             for idx in minibatches:
                 if self.graphed:
