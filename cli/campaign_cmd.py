@@ -19,6 +19,7 @@ def pack_command(
     optimizer: bool = typer.Option(False, "--optimizer/--no-optimizer",
                                    help="Keep Adam's moments too (3x the size; resume is then closer to exact)."),
     float32: bool = typer.Option(False, "--float32", help="Keep the weights in float32 (twice the size)."),
+    force: bool = typer.Option(False, "--force", help="Replace a full run in DEST (its checkpoints are deleted)."),
 ) -> None:
     """Copy a run's config and metrics with a compact latest.pt (float16 policies, normalisers, lr) into DEST.
 
@@ -27,7 +28,7 @@ def pack_command(
     """
     from warpduel.campaign import pack
 
-    written = pack(run_dir, dest, keep_optimizer=optimizer, half=not float32)
+    written = pack(run_dir, dest, keep_optimizer=optimizer, half=not float32, force=force)
     total = sum(written.values())
     console.print(f"packed {run_dir} into {dest}: " + ", ".join(f"{k} {v / 1e6:.1f} MB" for k, v in written.items())
                   + f" ({total / 1e6:.1f} MB)")

@@ -48,6 +48,35 @@ def test_pack_keeps_the_learner_and_resume_goes_on_from_it(run, clip_file, tmp_p
         pack(tmp_path / "nothing", tmp_path / "x")
 
 
+def test_pack_refuses_to_overwrite_a_full_run_a_live_run_or_a_file(run, tmp_path):
+    import shutil
+
+    from warpduel.learn.rundir import _lock_run
+
+    victim = tmp_path / "victim"
+    shutil.copytree(run, victim)
+    before = sorted(p.name for p in (victim / "checkpoints").iterdir())
+    with pytest.raises(WarpduelError, match="holds a full run"):
+        pack(run, victim)  # RUN_DIR and DEST swapped by mistake would delete its checkpoints
+    assert sorted(p.name for p in (victim / "checkpoints").iterdir()) == before
+    (tmp_path / "a_file").write_text("x")
+    with pytest.raises(WarpduelError, match="not a folder"):
+        pack(run, tmp_path / "a_file")
+    store = tmp_path / "store"
+    pack(run, store)
+    (store / "decoder_source.pt").write_bytes(b"from another run")
+    holder = _lock_run(store)  # a run resumed in the store is training there
+    try:
+        with pytest.raises(WarpduelError, match="in use"):
+            pack(run, store)
+    finally:
+        holder.close()
+    pack(run, store)  # a store is repacked in place; files the run does not have are not left behind
+    assert not (store / "decoder_source.pt").exists()
+    pack(run, victim, force=True)
+    assert sorted(p.name for p in (victim / "checkpoints").iterdir()) == ["latest.pt"]
+
+
 def test_a_store_and_a_checkpoint_give_their_own_decoder(run, tmp_path):
     pack(run, tmp_path / "store")
     from_store = read_decoder(resolve_decoder(tmp_path / "store"))  # no decoder.pt in a store

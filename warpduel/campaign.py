@@ -39,28 +39,54 @@ def compact_payload(payload: dict, keep_optimizer: bool = False, half: bool = Tr
     return {**payload, "state": state, "compact": True}
 
 
-def pack(run_dir: str | Path, dest: str | Path, *, keep_optimizer: bool = False, half: bool = True) -> dict[str, int]:
-    """Write the compact store of ``run_dir`` into ``dest``; returns {file: bytes}."""
+def pack(run_dir: str | Path, dest: str | Path, *, keep_optimizer: bool = False, half: bool = True,
+         force: bool = False) -> dict[str, int]:
+    """Write the compact store of ``run_dir`` into ``dest``; returns {file: bytes}. ``dest`` is new
+    or a store: a full run there (its own iteration checkpoints) is refused unless ``force``, since
+    packing replaces its checkpoints; a run training in it (its lock held) is always refused."""
+    from warpduel.learn.rundir import _lock_run
+
     src, out = Path(run_dir), Path(dest)
     latest = src / "checkpoints" / "latest.pt"
     if not (src / "config.toml").is_file() or not latest.is_file():
         raise WarpduelError(f"{src}: not a run directory with a checkpoint (config.toml, checkpoints/latest.pt)")
+    if out.exists() and not out.is_dir():
+        raise WarpduelError(f"{out}: a file, not a folder for the store")
     if out.resolve() == src.resolve():
         raise WarpduelError("pack into another directory than the run itself")
+    own = sorted(p.name for p in (out / "checkpoints").glob("*.pt") if p.name != "latest.pt") \
+        if (out / "checkpoints").is_dir() else []
+    if own and not force:
+        raise WarpduelError(f"{out}: holds a full run (checkpoints/{own[0]}, {len(own)} checkpoint files), not a "
+                            f"store; packing would delete them", hint="pack into a new folder (is the order RUN_DIR "
+                                                                      "DEST right?), or pass --force to replace it")
     payload = compact_payload(read_checkpoint(latest), keep_optimizer, half)
     (out / "checkpoints").mkdir(parents=True, exist_ok=True)
+    lock = _lock_run(out)  # refuses a run training in DEST, and keeps one from starting mid-pack
+    try:
+        return _write_store(src, out, payload, half)
+    finally:
+        lock.close()
+
+
+def _write_store(src: Path, out: Path, payload: dict, half: bool) -> dict[str, int]:
+    from warpduel.atomic import atomic_output
+
     for stale in (out / "checkpoints").glob("*.pt"):
         stale.unlink()
     written = {}
     for name in RUN_FILES:
-        if (src / name).is_file():
-            if name.endswith(".pt") and half:  # the starting decoder: only its description matters on resume
-                from warpduel.ship import compact_checkpoint
+        if not (src / name).is_file():
+            (out / name).unlink(missing_ok=True)  # a file of what was there before, not of this run
+            continue
+        if name.endswith(".pt") and half:  # the starting decoder: only its description matters on resume
+            from warpduel.ship import compact_checkpoint
 
-                compact_checkpoint(src / name, out / name)
-            else:
-                shutil.copyfile(src / name, out / name)
-            written[name] = (out / name).stat().st_size
+            compact_checkpoint(src / name, out / name)
+        else:
+            with atomic_output(out / name) as tmp:
+                shutil.copyfile(src / name, tmp)
+        written[name] = (out / name).stat().st_size
     atomic_torch_save(payload, out / "checkpoints" / "latest.pt")
     written["checkpoints/latest.pt"] = (out / "checkpoints" / "latest.pt").stat().st_size
     return written
