@@ -59,7 +59,7 @@ def test_resume_needs_a_run_and_fresh_run_refuses_to_overwrite(clip_file, tmp_pa
         pretrain(_cfg(clip_file, 1), tmp_path / "none", resume=True)
     (tmp_path / "full").mkdir()
     (tmp_path / "full" / "something").write_text("x")
-    with pytest.raises(WarpduelError, match="already holds a run"):
+    with pytest.raises(WarpduelError, match="holds files no run wrote"):
         pretrain(_cfg(clip_file, 1), tmp_path / "full")
 
 
@@ -208,7 +208,7 @@ def test_a_start_that_saved_nothing_leaves_no_dead_end(clip_file, tmp_path, cli)
     other.mkdir()
     (other / "notes.txt").write_text("keep me")
     refused = cli(*base[:-6], "--run-dir", str(other), "--iterations", "1")
-    assert refused.returncode == 2 and "already holds" in refused.stderr and (other / "notes.txt").is_file()
+    assert refused.returncode == 2 and "holds files no run wrote" in refused.stderr and (other / "notes.txt").is_file()
 
 
 def test_flags_given_beat_the_config_file_and_set_beats_both(clip_file, tmp_path, cli):

@@ -37,9 +37,29 @@ def test_rundir_refuses_to_overwrite_and_resume_needs_a_run(tmp_path):
         RunDir(tmp_path / "run", tensorboard=False)
     with pytest.raises(WarpduelError, match="nothing to resume"):
         RunDir(tmp_path / "empty", resume=True, tensorboard=False)
+    with open(tmp_path / "run" / "metrics.jsonl", "a") as f:
+        f.write('{"iteration": 5, "samples')  # killed while appending a row
     run = RunDir(tmp_path / "run", resume=True, tensorboard=False)
-    run.truncate_metrics(2)
+    with pytest.warns(UserWarning, match="dropped 1 unreadable row"):
+        run.truncate_metrics(2)
     assert [r["iteration"] for r in read_metrics(run.path)] == [0, 1, 2]
+
+
+def test_a_fresh_run_keeps_a_users_own_files_in_its_folder(tmp_path):
+    """A config.toml the user wrote into --run-dir is not an unstarted run to clear away."""
+    mine = tmp_path / "myexp"
+    mine.mkdir()
+    (mine / "config.toml").write_text("# my experiment\n[ppo]\nlr = 1e-4\n")
+    with pytest.raises(WarpduelError, match="holds files no run wrote"):
+        RunDir(mine, tensorboard=False)
+    assert (mine / "config.toml").read_text().startswith("# my experiment")
+    (tmp_path / "afile").write_text("x")
+    with pytest.raises(WarpduelError, match="a file, not a run directory"):
+        RunDir(tmp_path / "afile", tensorboard=False)
+    started = RunDir(tmp_path / "started", tensorboard=False)  # killed before its first checkpoint
+    started.write_config({"x": 1})
+    started.close()
+    RunDir(tmp_path / "started", tensorboard=False).close()  # a fresh start reuses it
 
 
 def test_plot_writes_png(tmp_path):

@@ -65,16 +65,24 @@ class RunDir:
             if RunDir.is_unstarted(path):
                 raise WarpduelError(f"{path}: the run stopped before its first checkpoint; nothing was saved",
                                     hint="start it again without --resume")
-        elif path.exists() and (not path.is_dir() or any(path.iterdir())) and not RunDir.is_unstarted(path):
+        elif path.exists() and not path.is_dir():
+            raise WarpduelError(f"{path}: a file, not a run directory", hint="choose another --run-dir")
+        elif path.exists() and any(path.iterdir()) and not RunDir.is_unstarted(path):
+            if not (path / ".lock").exists() and not (path / "checkpoints").is_dir():
+                raise WarpduelError(f"{path}: holds files no run wrote ({', '.join(sorted(p.name for p in path.iterdir())[:4])})",
+                                    hint="a run needs a new or empty --run-dir (--config may point into it)")
             raise WarpduelError(f"{path}: run directory already holds a run",
                                 hint="pass --resume to continue it, or choose another --run-dir")
 
     @staticmethod
     def is_unstarted(path: Path) -> bool:
-        """Only what a run writes before its first checkpoint (config, empty logs, TensorBoard)."""
+        """Only what a run writes before its first checkpoint (config, empty logs, TensorBoard),
+        and a run did write it (its lock file): a user's own config.toml there is not ours to delete."""
         ours = {".lock", "config.toml", "metrics.jsonl", "warm_start.jsonl", "tb", "checkpoints", "decoder_source.pt"}
         names = {p.name for p in path.iterdir()} if path.is_dir() else None
         if names is None or not {n for n in names if not (n.startswith(".") and n.endswith(".tmp"))} <= ours:
+            return False
+        if ".lock" not in names:
             return False
         ckpts = path / "checkpoints"
         return not (ckpts.is_dir() and any(ckpts.iterdir())) and not _has_rows(path / "metrics.jsonl")
@@ -100,12 +108,30 @@ class RunDir:
     def truncate_metrics(self, last_iteration: int) -> dict:
         """On resume, drop rows written after the checkpoint so the log has no duplicates; returns
         the last row kept ({} if none)."""
+        from warpduel.atomic import atomic_output
+
         path = self.path / "metrics.jsonl"
         if not path.exists():
             return {}
-        rows = [line for line in path.read_text().splitlines()
-                if line.strip() and json.loads(line)["iteration"] <= last_iteration]
-        path.write_text("".join(r + "\n" for r in rows))
+        rows, torn = [], 0
+        for line in path.read_text(errors="replace").splitlines():
+            if not line.strip():
+                continue
+            try:
+                row = json.loads(line)
+                keep = row["iteration"] <= last_iteration
+            except (json.JSONDecodeError, KeyError, TypeError):
+                torn += 1  # a row cut short by a kill or a full disk while it was appended
+                continue
+            if keep:
+                rows.append(line)
+        if torn:
+            import warnings
+
+            warnings.warn(f"{path}: dropped {torn} unreadable row(s) (a write cut short); the checkpoint is intact",
+                          stacklevel=2)
+        with atomic_output(path) as tmp:
+            Path(tmp).write_text("".join(r + "\n" for r in rows))
         return json.loads(rows[-1]) if rows else {}
 
     def close(self) -> None:
