@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import sys
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Optional
@@ -89,6 +90,8 @@ def fight_command(
         raise WarpduelError(f"--bouts must be at least 1, got {bouts}")
     if export is not None:
         check_export_path(export, suffixes=(".usd", ".usda", ".usdc", ".bvh", ".viser"))
+        for written_too in _derived_export_paths(export):  # the files an export writes besides (or instead of) it
+            check_export_path(written_too)
         if skeleton and export.suffix.lower() == ".bvh":
             raise WarpduelError("--skeleton is for USD exports; a BVH is a skeleton already")
         if skeleton and export.suffix.lower() == ".viser":
@@ -165,6 +168,19 @@ def scoreboard(sport: str, bouts_list, bouts: int, seed: int) -> RichTable:
     return table
 
 
+def _derived_export_paths(export: Path) -> tuple[Path, ...]:
+    """BVH writes one file per player (bout_red.bvh, bout_blue.bvh); a .viser replay its page."""
+    if export.suffix.lower() == ".bvh":
+        from warpduel.export.bvh_bout import bvh_paths
+
+        return bvh_paths(export)
+    if export.suffix.lower() == ".viser":
+        from warpduel.export.viser_bout import html_path
+
+        return (html_path(export),)
+    return ()
+
+
 def _print_notes(players, width: int = 150) -> None:
     """How the players were trained, once per distinct note, cut to two lines."""
     notes: dict[str, list[str]] = {}
@@ -174,6 +190,27 @@ def _print_notes(players, width: int = 150) -> None:
     for note, who in notes.items():
         short = note if len(note) <= width else note[:width].rsplit(" ", 1)[0] + " …"
         console.print(f"{' and '.join(who)}: {short}", style="dim")
+
+
+def _without_a_baseline_of_other_physics(players, specs, checkpoints, mixed_physics: bool, quiet: bool):
+    """The shipped imitation baseline learnt under its own physics; a checkpoint trained under other
+    settings would refuse to meet it, so it sits out (said) instead of blocking the whole eval."""
+    from warpduel.bout import IMITATION
+    from warpduel.config import describe_dynamics_difference
+
+    if mixed_physics or IMITATION in checkpoints:
+        return players
+    learnt = [p for p, s in zip(players, specs) if p.sim is not None and s != IMITATION]
+    base = [p for p, s in zip(players, specs) if s == IMITATION]
+    if not learnt or not base or base[0].sim == learnt[0].sim:
+        return players
+    msg = (f"the shipped imitation baseline sits out: it learnt under other physics than {learnt[0].name} "
+           f"({describe_dynamics_difference(base[0].sim, learnt[0].sim)}; --mixed-physics plays it anyway)")
+    if quiet:
+        print(msg, file=sys.stderr)
+    else:
+        console.print(msg, style="dim")
+    return [p for p in players if p is not base[0]]
 
 
 def eval_command(
@@ -191,8 +228,7 @@ def eval_command(
 ) -> None:
     """Round robin between checkpoints and the baselines (random; imitation-only when shipped):
     W/D/L matrix and Elo with 95% CIs."""
-    import os
-
+    from warpduel.atomic import check_output_path
     from warpduel.bout import IMITATION, RANDOM, check_duration, check_sport, decided_by, load_player, \
         round_robin_pairs, run_bouts, shipped_policy, tournament_table
     from warpduel.tournament import elo_with_intervals, plot_table
@@ -202,14 +238,11 @@ def eval_command(
     if bouts < 1:
         raise WarpduelError(f"--bouts must be at least 1, got {bouts}")
     if output is not None:
-        if output.suffix.lower() not in (".png", ".pdf", ".svg"):
-            raise WarpduelError(f"{output}: unknown plot extension {output.suffix!r}", hint="use .png, .pdf or .svg")
-        parent = output.parent if str(output.parent) else Path(".")
-        if not parent.is_dir() or not os.access(parent, os.W_OK):
-            raise WarpduelError(f"{output}: directory {parent} does not exist or is not writable")
+        check_output_path(output, (".png", ".pdf", ".svg"))
     baselines = [RANDOM] + ([IMITATION] if shipped_policy(sport, IMITATION).is_file() else [])
     specs = [c for c in checkpoints if c not in baselines] + baselines
     players = [load_player(s, sport) for s in specs]
+    players = _without_a_baseline_of_other_physics(players, specs, checkpoints, mixed_physics, quiet=as_json)
     seen: dict[str, int] = {}
     for p in players:  # unique names for the table
         n = seen.get(p.name, 0)
@@ -226,13 +259,13 @@ def eval_command(
     names = [p.name for p in players]
     table = tournament_table(names, run, pairs, pairing)
     elo, low, high = elo_with_intervals(table, seed=seed)
-    if output is not None:
-        plot_table(table, elo, low, high, output, f"{sport}: {bouts} bouts per pairing")
     decided = decided_by(run.bouts)
     if as_json:
         print(json.dumps({"sport": sport, "bouts_per_pairing": bouts, "duration_s": duration, "seed": seed,
                           **table.as_dict(), "elo": elo.tolist(), "elo_low": low.tolist(), "elo_high": high.tolist(),
                           "decided_by": decided}))
+        if output is not None:
+            plot_table(table, elo, low, high, output, f"{sport}: {bouts} bouts per pairing")
         return
     m = RichTable(title=f"warpduel eval — {sport}: row vs column W/D/L")
     m.add_column("")
@@ -251,5 +284,6 @@ def eval_command(
     console.print("decided by: " + "; ".join(
         f"{why.replace('_', ' ')} " + ", ".join(f"{n} {kind}{'s' if n > 1 else ''}" for kind, n in kinds.items())
         for why, kinds in decided.items()) + " (a bout without a winner counts as a draw)")
-    if output is not None:
+    if output is not None:  # after the tables: a plot that fails to write loses nothing printed
+        plot_table(table, elo, low, high, output, f"{sport}: {bouts} bouts per pairing")
         console.print(f"wrote {output}")

@@ -175,6 +175,28 @@ def test_eval_consistent(tmp_path, ckpts, capsys, monkeypatch):
     assert sum(n for kinds in d["decided_by"].values() for n in kinds.values()) == games.sum() // 2
 
 
+def test_eval_sits_the_imitation_baseline_out_when_its_physics_differ(tmp_path, capsys, monkeypatch):
+    """A player trained at 240 Hz meets the random baseline; the 480 Hz imitation baseline would
+    refuse to share its worlds, so it sits out with a note instead of failing the eval."""
+    from warpduel.config import SimConfig, dynamics_of
+
+    shipped = tmp_path / "policies"
+    shipped.mkdir()
+    _tiny_decoder(shipped / "boxing_imitation.pt", "boxing")  # no recorded physics: the legacy 480 Hz
+    monkeypatch.setenv("WARPDUEL_POLICY_DIR", str(shipped))
+    player = tmp_path / "p240.pt"
+    _tiny_player(player, "boxing", 3)
+    ckpt = torch.load(player, weights_only=True)
+    sim = {**dynamics_of(None), "physics_hz": 240}
+    assert sim["physics_hz"] != dynamics_of(None)["physics_hz"] and SimConfig().physics_hz == 240
+    torch.save({**ckpt, "meta": {"sim": sim}}, player)
+    code, out, err = _cli(["eval", "--sport", "boxing", str(player), "--bouts", "2", "--duration", "0.1",
+                           "--device", "cpu", "--json"], capsys)
+    assert code == 0, err
+    assert json.loads(out.strip().splitlines()[-1])["names"] == ["p240", "random"]
+    assert "imitation baseline sits out" in err and "physics_hz 480 vs 240" in err
+
+
 def test_decided_by_names_the_most_decisive_reason():
     from warpduel.bout import BoutResult, decided_by
 
@@ -213,10 +235,15 @@ def _bad_cases(tmp_path, ckpts):
         "eval other sport": ["eval", "--sport", "fencing", ckpts["boxing"][0], "-o", str(tmp_path / "t.png")],
         "eval bad plot dir": ["eval", "--sport", "boxing", ckpts["boxing"][0], "-o", str(tmp_path / "no" / "t.png")],
         "zero bouts": base + ["--bouts", "0"],
+        "eval plot onto a folder": ["eval", "--sport", "boxing", ckpts["boxing"][0], "-o", str(tmp_path / "adir.png")],
+        "a BVH player file onto a folder": base + ["--export", str(tmp_path / "b.bvh")],
+        "a viser page onto a folder": base + ["--export", str(tmp_path / "v.viser")],
         "skeleton without export": base + ["--skeleton"],
         "start inside each other": base + ["--start-distance", "0.2", "--export", str(tmp_path / "x.usda")],
         "start outside the ring": base + ["--start-distance", "9", "--export", str(tmp_path / "x.usda")],
     }
+    for folder in ("adir.png", "b_red.bvh", "v.html"):
+        (tmp_path / folder).mkdir()
     if os.geteuid() == 0:  # root writes into read-only directories: nothing to refuse
         del cases["read-only dir"]
     return ro, cases
