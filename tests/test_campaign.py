@@ -89,6 +89,16 @@ def test_a_store_and_a_checkpoint_give_their_own_decoder(run, tmp_path):
     assert not torch.equal(first["state_dict"][key], latest["state_dict"][key])
 
 
+def test_a_decoder_taken_from_a_checkpoint_is_named_by_that_checkpoint_in_errors(run):
+    from warpduel.players import check_decoder
+
+    ckpt = run / "checkpoints" / "iter_000001.pt"
+    path = resolve_decoder(ckpt)  # a temporary decoder.pt
+    with pytest.raises(WarpduelError, match="for boxing, not fencing") as err:
+        check_decoder("fencing", path, read_decoder(path))
+    assert str(err.value).startswith(str(ckpt)) and "warpduel-decoder-" not in str(err.value)
+
+
 def test_cli_pack_and_track_a_store(run, tmp_path, cli):
     out = cli("campaign", "pack", str(run), str(tmp_path / "s"))
     assert out.returncode == 0, out.stderr

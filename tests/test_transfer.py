@@ -172,6 +172,7 @@ def test_a_start_that_saved_nothing_does_not_block_its_directory(tmp_path):
     (run / "checkpoints").mkdir(parents=True)
     (run / "config.toml").write_text("sport = 'boxing'\n")
     (run / "metrics.jsonl").write_text("")
+    (run / ".lock").write_text("")  # the lock every run takes first
     (run / "decoder_source.pt").write_bytes(other.read_bytes())
     cfg = TransferConfig(sport="boxing", source=str(path), worlds=2, iterations=1, checkpoint_every=1,
                          ppo=PPOConfig(steps_per_env=8, minibatch_size=16, epochs=1))

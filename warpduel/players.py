@@ -22,7 +22,7 @@ from warpduel.policy import DECODER_FORMAT, Policy, PolicyConfig, read_decoder
 PLAYER_FORMAT = "warpduel-player-1"
 
 __all__ = ["PLAYER_FORMAT", "build_player_policy", "check_decoder", "decoder_from_checkpoint", "read_decoder",
-           "read_player", "resolve_decoder", "save_player"]
+           "read_player", "resolve_decoder", "save_player", "decoder_origin"]
 
 
 def resolve_decoder(source: str | Path) -> Path:
@@ -74,12 +74,19 @@ def decoder_from_checkpoint(path: Path) -> Path:
                                                          "action_std": policy.cfg.action_std, "checkpoint": str(path)})
 
 
+def decoder_origin(decoder_path: Path, decoder: dict) -> Path:
+    """The file a user named for this decoder: the checkpoint it was taken from (see
+    :func:`decoder_from_checkpoint`, whose decoder.pt is a temporary file), else its own path."""
+    return Path(decoder.get("meta", {}).get("checkpoint") or decoder_path)
+
+
 def check_decoder(sport: str, decoder_path: Path, decoder: dict) -> None:
     """The decoder must come from this sport's imitation policy and fit its character."""
     from warpduel.character import inspect_character
     from warpduel.kernels.body_state import body_state_dim
 
     meta = decoder.get("meta", {})
+    decoder_path = decoder_origin(decoder_path, decoder)
     if meta.get("sport") not in (None, sport):
         raise WarpduelError(f"{decoder_path}: an imitation policy for {meta['sport']}, not {sport}",
                             hint=f"pretrain with --sport {sport} first")

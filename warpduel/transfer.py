@@ -16,7 +16,7 @@ from warpduel.errors import WarpduelError
 from warpduel.learn.config import PPOConfig, upgrade_run_settings
 from warpduel.learn.pool import PoolConfig
 from warpduel.learn.schedule import TransferSchedule
-from warpduel.players import build_player_policy, check_decoder, read_decoder, resolve_decoder, save_player
+from warpduel.players import build_player_policy, check_decoder, decoder_origin, read_decoder, resolve_decoder, save_player
 
 
 @dataclass(frozen=True)
@@ -75,7 +75,7 @@ def physics_of_decoder(cfg: TransferConfig, decoder_path: Path, decoder: dict, r
         return cfg
     if not resume and wanted == SimConfig().dynamics():
         return dataclasses.replace(cfg, sim=with_dynamics(cfg.sim, learnt))
-    raise WarpduelError(f"{decoder_path}: learnt under other physics than this run ({describe_dynamics_difference(learnt, wanted)})",
+    raise WarpduelError(f"{decoder_origin(decoder_path, decoder)}: learnt under other physics than this run ({describe_dynamics_difference(learnt, wanted)})",
                         hint="leave sim.* at the defaults to take the decoder's, or pretrain under these settings")
 
 
