@@ -221,8 +221,8 @@ _TIME_LIMIT_HELP = "Stop after the iteration that ends past this many minutes (c
 def pretrain(
     ctx: typer.Context,
     sport: str = typer.Option("boxing", help=sports.help_text()),
-    motion: list[Path] = typer.Option([], "--motion", help="Motion to imitate: .bvh, .amc, .npz or a directory "
-                                      "(repeatable). Default: the sport's built-in clips."),
+    motion: list[Path] = typer.Option([], "--motion", help="Motion to imitate: .bvh, .amc, .npz, a directory or "
+                                      "builtin:SPORT (repeatable). Default: the sport's built-in clips."),
     mirror: bool = typer.Option(False, help="Add left/right mirrored copies of every clip."),
     worlds: int = typer.Option(4096, help="Simulated worlds (one character each) per process."),
     iterations: int = typer.Option(4000, help="PPO iterations (the authors' ~4000); with --resume, the new total."),

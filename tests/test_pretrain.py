@@ -97,6 +97,23 @@ def test_bad_motion_leaves_no_run_directory(tmp_path):
     _ = dataclasses
 
 
+def test_a_relative_motion_path_is_saved_absolute_and_builtin_clips_can_be_named(clip_file, tmp_path, monkeypatch):
+    """The saved config must find the clips from any directory (track, --resume elsewhere)."""
+    import tomllib
+
+    monkeypatch.chdir(clip_file.parent)
+    cfg = dataclasses.replace(_cfg(clip_file, 1), motion=(clip_file.name,))
+    pretrain(cfg, tmp_path / "run")
+    saved = tomllib.loads((tmp_path / "run" / "config.toml").read_text())["motion"]
+    assert saved == [str(clip_file.resolve())]
+    with pytest.raises(WarpduelError, match="made for the fencing character"):
+        pretrain(dataclasses.replace(cfg, motion=("builtin:fencing",)), tmp_path / "other")
+    from warpduel.pretrain import load_motion
+
+    both = load_motion(dataclasses.replace(cfg, motion=(clip_file.name, "builtin:boxing")))
+    assert len(both) > len(load_motion(cfg))
+
+
 def test_ctrl_c_saves_a_checkpoint(clip_file, tmp_path):
     def interrupt(iteration, metrics):
         raise KeyboardInterrupt

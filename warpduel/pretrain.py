@@ -71,12 +71,38 @@ def apply_overrides(cfg: PretrainConfig, data: dict, where: str) -> PretrainConf
     return cfg
 
 
+BUILTIN_PREFIX = "builtin:"
+
+
+def with_absolute_motion(cfg: PretrainConfig) -> PretrainConfig:
+    """``--motion`` paths as absolute ones, so the saved config finds them from any directory
+    (``track``, ``--resume`` elsewhere); ``builtin:SPORT`` stays as it is."""
+    motion = tuple(m if m.startswith(BUILTIN_PREFIX) else str(Path(m).expanduser().resolve()) for m in cfg.motion)
+    return dataclasses.replace(cfg, motion=motion)
+
+
 def load_motion(cfg: PretrainConfig):
-    """The clips to imitate: user motion (retargeted), or the sport's built-in clips."""
+    """The clips to imitate: user motion (retargeted; ``builtin:SPORT`` for a sport's built-in
+    clips among them), or the sport's built-in clips."""
     if cfg.motion:
+        from warpduel import sports
+        from warpduel.motion.builtin import builtin_clips
         from warpduel.motion.sources import load_clip_sources
 
-        clips = load_clip_sources([Path(p) for p in cfg.motion], mirror=cfg.mirror)
+        builtin = [m[len(BUILTIN_PREFIX):] for m in cfg.motion if m.startswith(BUILTIN_PREFIX)]
+        files = [Path(m) for m in cfg.motion if not m.startswith(BUILTIN_PREFIX)]
+        clips = load_clip_sources(files, mirror=cfg.mirror) if files else []
+        for name in builtin:
+            if name != cfg.sport:
+                sports.get(name)  # an unknown sport's own message
+                raise WarpduelError(f"{BUILTIN_PREFIX}{name}: those clips are made for the {name} character, "
+                                    f"this run imitates on {cfg.sport}'s", hint=f"use {BUILTIN_PREFIX}{cfg.sport}")
+            extra = builtin_clips(sports.get(name).clips)
+            if cfg.mirror:
+                from warpduel.motion.mirror import with_mirrors
+
+                extra = with_mirrors(extra)
+            clips = list(clips) + list(extra)
     else:
         from warpduel import sports
         from warpduel.motion.builtin import builtin_clips
@@ -122,6 +148,8 @@ def pretrain(cfg: PretrainConfig, run_dir: str | Path, *, device: str = "cpu", r
     from warpduel.learn.runner import Runner, resumed_config
 
     cfg = resumed_config(cfg, run_dir, resume, config_from_toml, resume_changes, apply_overrides).resolved()
+    if not resume:
+        cfg = with_absolute_motion(cfg)
     with Runner(cfg, run_dir, device=device, resume=resume, resume_changes=resume_changes) as runner:
         comm = runner.comm
         clips = load_motion(cfg)
