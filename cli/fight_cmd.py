@@ -91,7 +91,7 @@ def fight_command(
     if export is not None:
         check_export_path(export, suffixes=(".usd", ".usda", ".usdc", ".bvh", ".viser"))
         for written_too in _derived_export_paths(export):  # the files an export writes besides (or instead of) it
-            check_export_path(written_too)
+            check_export_path(written_too, suffixes=())
         if skeleton and export.suffix.lower() == ".bvh":
             raise WarpduelError("--skeleton is for USD exports; a BVH is a skeleton already")
         if skeleton and export.suffix.lower() == ".viser":

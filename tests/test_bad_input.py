@@ -130,8 +130,18 @@ def test_the_installed_console_script_gives_a_usage_error_in_one_message(tmp_pat
     (["pretrain", "--device", "cpu", "--set", "sim.physics_hz=nan"], "finite"),
     (["pretrain", "--device", "cpu", "--set", "ppo.epochs=2.5"], "whole number"),
     (["pretrain", "--device", "cpu", "--set", "seed=-3"], "--seed must be between"),
+    (["pretrain", "--device", "cpu", "--set", "ppo.value_clip=abc"], "value_clip must be a number"),
+    (["pretrain", "--device", "cpu", "--set", "ppo.value_clip=-0.2"], "value_clip must be positive"),
+    (["pretrain", "--device", "cpu", "--set", "motion=5"], "motion must be a list"),
+    (["pretrain", "--device", "cpu", "--set", "sim=1", "--set", "sim.physics_hz=2"], "is a table of settings"),
+    (["pretrain", "--device", "cpu", "--set", "sim.physics_hz=240", "--set", "sim=1"], "is a table of settings"),
+    (["bench", "--device", "cpu", "--set", "sport.character=5"], "character must be a string"),
+    (["pretrain", "--device", "cpu", "--config", "{tmp}"], "a folder, not a TOML"),
+    (["pretrain", "--device", "cpu", "--config", "{tmp}/latin1.toml"], "not a text file"),
 ])
-def test_numbers_out_of_range_are_refused_with_the_range(args, says, tmp_path, cli):
+def test_bad_numbers_types_and_files_of_settings_are_refused_before_the_work(args, says, tmp_path, cli):
+    (tmp_path / "latin1.toml").write_bytes("# r\xe9glages\n".encode("latin-1"))
+    args = [a.format(tmp=tmp_path) for a in args]
     out = cli(*args, *(["--run-dir", str(tmp_path / "r")] if args[0] == "pretrain" else []))
     assert out.returncode == 2, (out.returncode, out.stderr[-500:])
     assert says in out.stdout + out.stderr and "Traceback" not in out.stderr

@@ -160,6 +160,13 @@ def replace_from_mapping(cfg: Any, values: dict[str, Any], where: str) -> Any:
             if isinstance(current, tuple) and isinstance(value, list):
                 # TOML has arrays, the configs hold tuples (hashable, frozen)
                 value = tuple(tuple(v) if isinstance(v, list) else v for v in value)
+            elif isinstance(current, tuple) and not isinstance(value, tuple):
+                raise WarpduelError(f"{where}: {key} must be a list, got {value!r}",
+                                    hint=f'e.g. {key} = [{value!r}]'.replace("'", '"'))
+            if isinstance(current, str) and not isinstance(value, str):
+                raise WarpduelError(f"{where}: {key} must be a string, got {value!r}")
+            if current is None and value is not None:
+                _check_optional(names[key], value, f"{where}: {key}")
             if isinstance(current, bool) and not isinstance(value, bool):
                 raise WarpduelError(f"{where}: {key} must be true or false")
             if isinstance(current, (int, float)) and not isinstance(current, bool):
@@ -172,6 +179,19 @@ def replace_from_mapping(cfg: Any, values: dict[str, Any], where: str) -> Any:
                 value = type(current)(value)
             changes[key] = value
     return dataclasses.replace(cfg, **changes)
+
+
+def _check_optional(f: dataclasses.Field, value: Any, what: str) -> None:
+    """A setting whose default is None (off) gets the type its annotation names, e.g. ``float | None``."""
+    kind = f.type if isinstance(f.type, str) else str(f.type)
+    names = {part.strip() for part in kind.split("|")}
+    number = bool(names & {"float", "int"})
+    if number and (not isinstance(value, (int, float)) or isinstance(value, bool)):
+        raise WarpduelError(f"{what} must be a number, got {value!r}")
+    if number and not math.isfinite(value):
+        raise WarpduelError(f"{what} must be a finite number, got {value!r}")
+    if "str" in names and not isinstance(value, str):
+        raise WarpduelError(f"{what} must be a string, got {value!r}")
 
 
 SEED_MAX = 2**31 - 1
@@ -189,6 +209,12 @@ def read_toml(path: Path) -> dict[str, Any]:
         return tomllib.loads(Path(path).read_text())
     except FileNotFoundError:
         raise WarpduelError(f"{path}: config file not found") from None
+    except IsADirectoryError:
+        raise WarpduelError(f"{path}: a folder, not a TOML config file") from None
+    except OSError as e:
+        raise WarpduelError(f"{path}: cannot read the config file ({e.strerror or e})") from None
+    except UnicodeDecodeError:
+        raise WarpduelError(f"{path}: not a text file (TOML is UTF-8)") from None
     except tomllib.TOMLDecodeError as e:
         raise WarpduelError(f"{path}: not valid TOML ({e})") from None
 
@@ -211,7 +237,13 @@ def parse_overrides(items: list[str]) -> dict[str, Any]:
             value = raw.strip()  # bare words are strings
         node = out
         parts = key.strip().split(".")
-        for part in parts[:-1]:
+        for n, part in enumerate(parts[:-1]):
             node = node.setdefault(part, {})
+            if not isinstance(node, dict):
+                table = ".".join(parts[:n + 1])
+                raise WarpduelError(f"--set {key.strip()}: {table} was also set to a value; it is a table of settings")
+        if isinstance(node.get(parts[-1]), dict):
+            raise WarpduelError(f"--set {key.strip()}: it is a table of settings, set one of its keys "
+                                f"(e.g. --set {key.strip()}.KEY=VALUE)")
         node[parts[-1]] = value
     return out

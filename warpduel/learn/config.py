@@ -61,6 +61,10 @@ class PPOConfig:
             raise WarpduelError("ppo.clip and ppo.lr must be positive")
         if self.epochs < 1 or self.minibatch_size < 1 or self.steps_per_env < 1:
             raise WarpduelError("ppo.epochs, ppo.minibatch_size and ppo.steps_per_env must be ≥ 1")
+        for name in ("value_clip", "max_grad_norm"):
+            v = getattr(self, name)
+            if v is not None and not v > 0:
+                raise WarpduelError(f"ppo.{name} must be positive (or left out: off), got {v}")
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
