@@ -139,6 +139,7 @@ def bench(
         sport_cfg = dataclasses.replace(sport_cfg, character=str(character))
     device = _check_device(device or _default_device())
     counts = _parse_worlds(worlds or ("1024,4096,8192" if device.startswith("cuda") else "2,8"))
+    steps_given = steps != 0
     steps = steps or (200 if device.startswith("cuda") else 5)
     if steps < 1:
         raise WarpduelError("--steps must be positive")
@@ -146,6 +147,13 @@ def bench(
         raise WarpduelError(f"--players must be 1 or 2, got {players}")
     if profile is not None and not train:
         raise WarpduelError("--profile profiles a training iteration", hint="add --train")
+    ignored = [flag for flag, given in (("--character", character is not None), ("--steps", steps_given),
+                                        ("--players", players != 2), ("sport.… settings", "sport" in overrides
+                                                                        or cfg.sport != sport_config(sport)))
+               if given]
+    if train and ignored:
+        raise WarpduelError(f"--train trains the shipped {sport} character with its own rollouts; "
+                            f"{', '.join(ignored)} would be ignored", hint="drop them, or drop --train")
     if train:
         if profile is not None:
             from warpduel.atomic import check_output_path

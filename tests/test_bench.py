@@ -127,3 +127,15 @@ def test_bench_train_prints_samples_raw_rate_and_ratio_per_stage(cli, monkeypatc
 def test_bench_train_rejects_zero_iterations(cli):
     out = cli("bench", "--train", "--iterations", "0", "--device", "cpu")
     assert out.returncode == 2 and "--iterations" in out.stdout + out.stderr and "Traceback" not in out.stderr
+
+
+@pytest.mark.parametrize("args, says", [
+    (["--players", "1"], "--players would be ignored"),
+    (["--steps", "7"], "--steps would be ignored"),
+    (["--set", "sport.ground_friction=0.7"], "sport.… settings would be ignored"),
+    (["--set", "sim.physics_hz=120"], "learnt under other physics"),  # the transfer's decoder: before the pretraining
+])
+def test_bench_train_refuses_what_it_would_ignore_or_fail_on_later(args, says, cli):
+    out = cli("bench", "--train", "--worlds", "2", "--iterations", "1", "--device", "cpu", *args)
+    assert out.returncode == 2 and says in out.stdout + out.stderr and "Traceback" not in out.stderr, out.stderr
+    assert "pretrain" not in out.stdout  # no stage ran

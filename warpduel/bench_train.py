@@ -98,18 +98,25 @@ def bench_pretrain(sport: str, worlds: int, device: str, iterations: int, steps:
     return {**_rates(rows), "sim": sim}
 
 
-def bench_transfer(sport: str, worlds: int, device: str, iterations: int, steps: int, sim: SimConfig,
-                   profile: Path | None = None, ppo: dict | None = None) -> dict[str, float]:
+def _transfer_config(sport: str, worlds: int, iterations: int, steps: int, sim: SimConfig, ppo: dict | None):
+    """The short transfer from the shipped decoder; self-play simulates the decoder's physics (the
+    default settings take them), and other settings are refused here, before any stage runs."""
     from importlib import resources
 
     from warpduel.players import read_decoder
-    from warpduel.transfer import TransferConfig, physics_of_decoder, transfer
+    from warpduel.transfer import TransferConfig, physics_of_decoder
 
     decoder = Path(str(resources.files("warpduel.assets").joinpath(f"policies/{sport}_imitation.pt")))
     cfg = TransferConfig(sport=sport, source=str(decoder), worlds=worlds, iterations=iterations + 1,
                          checkpoint_every=10**6, sim=sim, ppo=_ppo(worlds, steps, ppo))
-    # self-play simulates the decoder's physics (the default settings take them): time those raw
-    cfg = physics_of_decoder(cfg, decoder, read_decoder(decoder), resume=False)
+    return physics_of_decoder(cfg, decoder, read_decoder(decoder), resume=False)
+
+
+def bench_transfer(sport: str, worlds: int, device: str, iterations: int, steps: int, sim: SimConfig,
+                   profile: Path | None = None, ppo: dict | None = None) -> dict[str, float]:
+    from warpduel.transfer import transfer
+
+    cfg = _transfer_config(sport, worlds, iterations, steps, sim, ppo)
     rows: list[dict] = []
     hook = _Profile(profile, f"transfer {sport}, {worlds} worlds, {device}", device)
     with tempfile.TemporaryDirectory(prefix="warpduel-bench-") as tmp:
@@ -125,6 +132,8 @@ def bench_training(sport: str, worlds: int, device: str, *, stages=("pretrain", 
     from warpduel.bench import bench_one
 
     sim = sim or SimConfig()
+    if "transfer" in stages:
+        _transfer_config(sport, worlds, iterations, steps, sim, ppo)  # physics the decoder refuses: before any stage
     for stage in stages:
         players = 1 if stage == "pretrain" else 2
         run = bench_pretrain if stage == "pretrain" else bench_transfer
