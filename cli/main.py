@@ -272,8 +272,9 @@ def pretrain(
         lambda show: run_pretrain(cfg, run_dir, device=device, resume=resume, on_iteration=show,
                                   time_limit_s=limit_s, resume_changes=changes,
                                   on_warm_start=lambda i, row: show(0, {"round": i, **row})))
+    decoder = Path(result.run_dir) / "checkpoints" / "decoder.pt"
     console.print(f"done: {result.iterations} iterations in {result.run_dir} "
-                  f"(decoder: {result.run_dir}/checkpoints/decoder.pt)")
+                  + (f"(decoder: {decoder})" if decoder.is_file() else "(no checkpoint yet: no decoder)"))
 
 
 @app.command()

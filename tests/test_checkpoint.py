@@ -113,6 +113,12 @@ def test_bad_checkpoints_are_clear_errors(tmp_path):
     (tmp_path / "junk.pt").write_bytes(b"junk")
     with pytest.raises(WarpduelError, match="not a readable checkpoint"):
         read_checkpoint(tmp_path / "junk.pt")
+    import pickle
+
+    (tmp_path / "pickled.pt").write_bytes(pickle.dumps(_Part(1), protocol=2))  # an object, not tensors
+    with pytest.raises(WarpduelError, match="objects besides tensors") as err:
+        read_checkpoint(tmp_path / "pickled.pt")
+    assert "weights_only=False" not in str(err.value) and "\n" not in str(err.value)
     torch.save({"something": 1}, tmp_path / "other.pt")
     with pytest.raises(WarpduelError, match="not a warpduel checkpoint"):
         read_checkpoint(tmp_path / "other.pt")

@@ -110,7 +110,13 @@ def read_checkpoint(path: str | os.PathLike, map_location: str | torch.device = 
     except FileNotFoundError:
         raise WarpduelError(f"{path}: checkpoint not found") from None
     except Exception as e:
-        raise WarpduelError(f"{path}: not a readable checkpoint ({type(e).__name__}: {e})") from None
+        # torch's own text for a non-torch file is pages long and suggests weights_only=False
+        # (running arbitrary code from the file): its first line says enough
+        first = str(e).strip().splitlines()[0][:160] if str(e).strip() else ""
+        if "Weights only load failed" in first:
+            first = "it holds Python objects besides tensors; loading those could run code, so they are refused"
+        raise WarpduelError(f"{path}: not a readable checkpoint ({type(e).__name__}{': ' + first if first else ''})",
+                            hint="a truncated copy or another program's file?") from None
     if not isinstance(payload, dict) or payload.get("format") != FORMAT:
         raise WarpduelError(f"{path}: not a warpduel checkpoint")
     return payload
