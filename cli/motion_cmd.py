@@ -127,8 +127,10 @@ def import_cmd(
     _check_output(output, (".npz",))
     if not 0.0 <= smooth <= 0.5:
         raise WarpduelError(f"--smooth must be between 0 and 0.5 s, got {smooth}", hint="e.g. --smooth 0.03")
-    if joint_map is not None and not joint_map.is_file():
-        raise MotionError(str(joint_map), "joint map file not found")
+    if joint_map is not None:
+        from warpduel.motion.joint_map import load_joint_map
+
+        load_joint_map(joint_map)  # once, not once per file
     paths: list[str] = []
     for item in inputs:
         p = Path(item)

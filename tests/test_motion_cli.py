@@ -257,6 +257,12 @@ def test_other_bad_arguments(tmp_path, files, motion_cli):
     empty = tmp_path / "empty_dir"
     empty.mkdir()
     _one_error_line(motion_cli("import", empty, "-o", tmp_path / "c.npz"), "empty_dir", "no .bvh")
+    _one_error_line(motion_cli("inspect", files["good"], "--joint-map", empty), "empty_dir", "a folder")
+    latin = tmp_path / "latin1.toml"
+    latin.write_bytes("[joints]\n# r\xe9glage\n".encode("latin-1"))
+    _one_error_line(motion_cli("inspect", files["good"], "--joint-map", latin), "latin1.toml", "not a text file")
+    _one_error_line(motion_cli("inspect", "builtin:boxing", "--joint-map", latin), "builtin:boxing",
+                    "already in the character's joints")
     assert not (tmp_path / "c.npz").exists()
 
 

@@ -58,6 +58,13 @@ def load_input(spec: str | Path, joint_map: str | Path | None = None, name: str 
     from . import builtin  # noqa: PLC0415
 
     spec = str(spec)
+    if joint_map is not None and (spec.startswith(BUILTIN_PREFIX) or Path(spec).suffix.lower() == ".npz"):
+        raise WarpduelError(f"--joint-map retargets motion capture (.bvh, .amc); {spec} is already in the "
+                            "character's joints", hint="drop --joint-map for it")
+    if joint_map is not None and not isinstance(joint_map, dict):
+        from .joint_map import load_joint_map  # noqa: PLC0415
+
+        load_joint_map(joint_map)  # unreadable: its own error, naming the map rather than the motion file
     if spec.startswith(BUILTIN_PREFIX):
         sport = spec[len(BUILTIN_PREFIX):]
         if sport not in builtin.SPORTS:

@@ -70,6 +70,12 @@ def load_joint_map(path: str | Path) -> dict[str, str]:
         data = tomllib.loads(path.read_text())
     except FileNotFoundError:
         raise MotionError(str(path), "joint map file not found") from None
+    except IsADirectoryError:
+        raise MotionError(str(path), "a folder, not a joint map file") from None
+    except UnicodeDecodeError:
+        raise MotionError(str(path), "not a text file (TOML is UTF-8)") from None
+    except OSError as e:
+        raise MotionError(str(path), f"cannot read the joint map ({e.strerror or e})") from None
     except tomllib.TOMLDecodeError as e:
         raise MotionError(str(path), f"not valid TOML ({e})") from None
     joints = data.get("joints")
