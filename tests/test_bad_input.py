@@ -137,12 +137,21 @@ def test_the_installed_console_script_gives_a_usage_error_in_one_message(tmp_pat
     (["pretrain", "--device", "cpu", "--set", "sim.physics_hz=240", "--set", "sim=1"], "is a table of settings"),
     (["bench", "--device", "cpu", "--set", "sport.character=5"], "character must be a string"),
     (["pretrain", "--device", "cpu", "--config", "{tmp}"], "a folder, not a TOML"),
+    (["pretrain", "--device", "cpu", "--set", "imitation.horizon=0"], "horizon must be at least 1"),
+    (["pretrain", "--device", "cpu", "--set", "imitation.reward.end_effectors=[]"], "at least one link"),
+    (["pretrain", "--device", "cpu", "--set", 'imitation.reward.joint_weights=[["lhip"]]'], "joint, weight"),
+    (["pretrain", "--device", "cpu", "--worlds", "1", "--set", 'imitation.reward.end_effectors=["lhand"]'],
+     "unknown links: lhand"),
+    (["transfer", "--device", "cpu", "--from", "assets/policies/boxing_imitation.pt", "--set", "boxing.match_s=-1"],
+     "boxing.match_s must be ≥ 0"),
+    (["transfer", "--device", "cpu", "--from", "assets/policies/fencing_imitation.pt", "--sport", "fencing",
+      "--set", "fencing.force_clip=0.5"], "at least min_touch_force"),
     (["pretrain", "--device", "cpu", "--config", "{tmp}/latin1.toml"], "not a text file"),
 ])
 def test_bad_numbers_types_and_files_of_settings_are_refused_before_the_work(args, says, tmp_path, cli):
     (tmp_path / "latin1.toml").write_bytes("# r\xe9glages\n".encode("latin-1"))
     args = [a.format(tmp=tmp_path) for a in args]
-    out = cli(*args, *(["--run-dir", str(tmp_path / "r")] if args[0] == "pretrain" else []))
+    out = cli(*args, *(["--run-dir", str(tmp_path / "r")] if args[0] in ("pretrain", "transfer") else []), cwd=REPO)
     assert out.returncode == 2, (out.returncode, out.stderr[-500:])
     assert says in out.stdout + out.stderr and "Traceback" not in out.stderr
     assert not (tmp_path / "r").exists()

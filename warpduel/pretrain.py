@@ -54,6 +54,7 @@ class PretrainConfig:
         self.sim.validate()
         self.ppo.validate()
         self.warm_start.validate()
+        self.imitation.validate()
 
 
 def config_from_toml(path: Path, base: PretrainConfig = PretrainConfig()) -> PretrainConfig:

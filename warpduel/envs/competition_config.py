@@ -8,7 +8,7 @@ steps (30 Hz) with ``round``.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 from warpduel.errors import WarpduelError
 
@@ -52,7 +52,23 @@ class CompetitionConfig:
     # rest pose.
     use_reference_init: bool = True
 
+    def section(self) -> str:
+        """The TOML table / --set prefix of these rules (``boxing``, ``fencing``)."""
+        return type(self).__name__.removesuffix("Config").lower()
+
     def validate(self) -> None:
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if isinstance(v, float) and not v >= 0:  # every number of the rules is a length, time, force or weight
+                raise WarpduelError(f"{self.section()}.{f.name} must be ≥ 0, got {v}")
+        if self.force_clip < self.min_touch_force:
+            raise WarpduelError(f"{self.section()}.force_clip ({self.force_clip} N) must be at least min_touch_force "
+                                f"({self.min_touch_force} N)")
+        for name in ("match_s", "bout_s"):
+            if hasattr(self, name) and not getattr(self, name) > 0:
+                raise WarpduelError(f"{self.section()}.{name} must be positive, got {getattr(self, name)}")
+        if getattr(self, "blade_points", 1) < 1:
+            raise WarpduelError(f"{self.section()}.blade_points must be at least 1, got {self.blade_points}")
         if self.start_distance <= 0:
             raise WarpduelError(f"start_distance must be positive, got {self.start_distance}")
         if not 0 <= self.start_distance_range < self.start_distance:

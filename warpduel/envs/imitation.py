@@ -39,6 +39,16 @@ class ImitationConfig:
     early_termination_min_reward: float = 0.1
     terminate_on_fall: bool = True
 
+    def validate(self) -> None:
+        from warpduel.errors import WarpduelError
+
+        if self.horizon < 1:
+            raise WarpduelError(f"imitation.horizon must be at least 1 control step, got {self.horizon}")
+        if not self.early_termination_window_s > 0:
+            raise WarpduelError(f"imitation.early_termination_window_s must be positive, got "
+                                f"{self.early_termination_window_s}")
+        self.reward.validate()
+
 
 class ImitationEnv:
     def __init__(self, clips: list[Clip], sport: SportConfig | str = "boxing", num_envs: int = 16,

@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+
+from warpduel.errors import WarpduelError
 
 
 @dataclass(frozen=True)
@@ -25,3 +28,19 @@ class ImitationRewardConfig:
     end_effectors: tuple[str, ...] = ("lwrist", "rwrist", "lankle", "rankle")
     # Per-joint weights of e_pose / e_vel, by joint name; joints not listed weigh 1.
     joint_weights: tuple[tuple[str, float], ...] = ()
+
+    def validate(self) -> None:
+        """Shapes and signs; the names are checked against the character when the reward is built."""
+        for name in ("k_pose", "k_vel", "k_ee", "k_root", "k_com", "root_w_pos", "root_w_rot", "root_w_vel",
+                     "root_w_angvel", "com_w_pos", "com_w_vel"):
+            if not getattr(self, name) >= 0:
+                raise WarpduelError(f"imitation.reward.{name} must be ≥ 0, got {getattr(self, name)}")
+        if not self.end_effectors or not all(isinstance(n, str) for n in self.end_effectors):
+            raise WarpduelError("imitation.reward.end_effectors must name at least one link, e.g. [\"lwrist\"]",
+                                hint="without one, e_ee is the mean of nothing and every reward 0")
+        for item in self.joint_weights:
+            if not (isinstance(item, tuple) and len(item) == 2 and isinstance(item[0], str)
+                    and isinstance(item[1], (int, float)) and not isinstance(item[1], bool)
+                    and math.isfinite(item[1]) and item[1] >= 0):
+                raise WarpduelError(f"imitation.reward.joint_weights: {item!r} is not a [joint, weight ≥ 0] pair",
+                                    hint='e.g. joint_weights = [["lhip", 2.0], ["rhip", 2.0]]')

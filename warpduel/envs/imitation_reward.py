@@ -18,6 +18,12 @@ class ImitationReward:
             from warpduel.errors import WarpduelError
 
             raise WarpduelError(f"reward joint_weights name unknown joints: {', '.join(sorted(unknown))}")
+        missing = [n for n in cfg.end_effectors if n not in link_names]
+        if missing:
+            from warpduel.errors import WarpduelError
+
+            raise WarpduelError(f"reward end_effectors name unknown links: {', '.join(missing)}",
+                                hint=f"the character's links: {', '.join(link_names)}")
         self.links = len(link_names)
         with wp.ScopedDevice(device):
             self.joint_weight = wp.array([weights.get(j, 1.0) for j in joint_names], dtype=wp.float32)
