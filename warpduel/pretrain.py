@@ -22,6 +22,7 @@ from warpduel.errors import WarpduelError
 from warpduel.learn.config import PPOConfig, upgrade_run_settings
 from warpduel.learn.rundir import config_to_dict
 from warpduel.learn.warm_start import WarmStartConfig, tracking_warm_start
+from warpduel.motion.inputs import BUILTIN_PREFIX
 from warpduel.policy import Policy, PolicyConfig
 
 
@@ -72,9 +73,6 @@ def apply_overrides(cfg: PretrainConfig, data: dict, where: str) -> PretrainConf
     return cfg
 
 
-BUILTIN_PREFIX = "builtin:"
-
-
 def with_absolute_motion(cfg: PretrainConfig) -> PretrainConfig:
     """``--motion`` paths as absolute ones, so the saved config finds them from any directory
     (``track``, ``--resume`` elsewhere); ``builtin:SPORT`` stays as it is."""
@@ -82,37 +80,37 @@ def with_absolute_motion(cfg: PretrainConfig) -> PretrainConfig:
     return dataclasses.replace(cfg, motion=motion)
 
 
+def _builtin_clips(cfg: PretrainConfig) -> list:
+    """The sport's built-in clips (with their mirrors under ``mirror``)."""
+    from warpduel import sports
+    from warpduel.motion.builtin import builtin_clips
+
+    clips = builtin_clips(sports.get(cfg.sport).clips)
+    if cfg.mirror:
+        from warpduel.motion.mirror import with_mirrors
+
+        clips = with_mirrors(clips)
+    return list(clips)
+
+
 def load_motion(cfg: PretrainConfig):
     """The clips to imitate: user motion (retargeted; ``builtin:SPORT`` for a sport's built-in
     clips among them), or the sport's built-in clips."""
-    if cfg.motion:
+    if not cfg.motion:
+        clips = _builtin_clips(cfg)
+    else:
         from warpduel import sports
-        from warpduel.motion.builtin import builtin_clips
         from warpduel.motion.sources import load_clip_sources
 
         builtin = [m[len(BUILTIN_PREFIX):] for m in cfg.motion if m.startswith(BUILTIN_PREFIX)]
         files = [Path(m) for m in cfg.motion if not m.startswith(BUILTIN_PREFIX)]
-        clips = load_clip_sources(files, mirror=cfg.mirror) if files else []
+        clips = list(load_clip_sources(files, mirror=cfg.mirror)) if files else []
         for name in builtin:
             if name != cfg.sport:
                 sports.get(name)  # an unknown sport's own message
                 raise WarpduelError(f"{BUILTIN_PREFIX}{name}: those clips are made for the {name} character, "
                                     f"this run imitates on {cfg.sport}'s", hint=f"use {BUILTIN_PREFIX}{cfg.sport}")
-            extra = builtin_clips(sports.get(name).clips)
-            if cfg.mirror:
-                from warpduel.motion.mirror import with_mirrors
-
-                extra = with_mirrors(extra)
-            clips = list(clips) + list(extra)
-    else:
-        from warpduel import sports
-        from warpduel.motion.builtin import builtin_clips
-
-        clips = builtin_clips(sports.get(cfg.sport).clips)
-        if cfg.mirror:
-            from warpduel.motion.mirror import with_mirrors
-
-            clips = with_mirrors(clips)
+            clips += _builtin_clips(cfg)
     if not clips:
         raise WarpduelError("no motion clips to imitate", hint="pass --motion FILE|DIR|NPZ")
     return clips
