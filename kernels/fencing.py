@@ -139,8 +139,9 @@ def fencing_judge(
     diverged = is_diverged(body_state, r0) or is_diverged(body_state, r1)
     if diverged:
         why = why | REASON_DIVERGED
-    if rear_limit_concedes != 0 and result == WINNER_NONE:
-        # FIE t.28: a fencer who crosses the rear limit with both feet concedes a touch
+    if rear_limit_concedes != 0 and result == WINNER_NONE and first0 < 0 and first1 < 0:
+        # FIE t.28: a fencer who crosses the rear limit with both feet concedes a touch (a touch
+        # waiting out its counter-touch window stands instead: docs/rules.md)
         rear0 = near_edge[r0] == 2
         rear1 = near_edge[r1] == 2
         if rear0 != rear1:
@@ -159,7 +160,7 @@ def fencing_judge(
     trunc = (not term) and time_over
     if time_over:
         why = why | REASON_TIME
-        if result == WINNER_NONE and not diverged:
+        if result == WINNER_NONE and not diverged and not term:  # a penalty on the last step: no winner
             result = WINNER_DRAW
     m0 = float(0.0)
     if result == WINNER_P0:

@@ -189,6 +189,36 @@ def test_penalties_end_only_their_world(env):
     env.consume_stats()
 
 
+def test_a_pending_touch_stands_over_the_rear_limit_and_a_last_step_fall_has_no_winner(env):
+    """World 0: player 0 touches, then crosses its own rear limit inside the counter-touch window —
+    its touch stands (docs/rules.md), no conceded touch. World 1: a fall on the bout's very last step
+    ends with no winner, not a draw. World 2: the bell alone is a draw."""
+    c = env.cfg
+    env.reset()
+    bout = env.steps_of(c.bout_s)
+    env._steps.assign(np.full(E, bout - 3, np.int32))
+    f = np.zeros((E, 2))
+    f[0, 0] = 5.0
+    judge(env, f)  # step bout - 2
+    rear = np.zeros((E, 2), np.int32)
+    rear[0, 0] = 2  # beyond its own end of the piste
+    t = judge(env, np.zeros((E, 2)), near_edge=rear)  # step bout - 1
+    done, term, _, winner, reason = _flags(env)
+    assert done.tolist() == [True, False, False] and winner[0] == K.WINNER_P0
+    assert reason[0] == K.REASON_TOUCH | K.REASON_OUT
+    np.testing.assert_allclose(t[0, :, K.T_MATCH], [1.0, -1.0])
+    np.testing.assert_allclose(t[0, :, K.T_PENALTY], [c.w_out, 0.0])
+    fallen = np.zeros((E, 2), np.int32)
+    fallen[1, 1] = 1
+    t = judge(env, np.zeros((E, 2)), fallen=fallen)  # step bout: world 1's fall and the bell
+    done, term, trunc, winner, reason = _flags(env)
+    assert winner[1:].tolist() == [K.WINNER_NONE, K.WINNER_DRAW]
+    assert term[1:].tolist() == [True, False] and trunc[1:].tolist() == [False, True]
+    assert reason[1] == K.REASON_FALL | K.REASON_TIME
+    np.testing.assert_allclose(t[1:, :, K.T_MATCH], 0.0)
+    env.consume_stats()
+
+
 def test_blade_distance_and_piste_edges_match_numpy(env):
     env.reset()
     rng = np.random.default_rng(7)

@@ -513,3 +513,35 @@ def test_previews_show_both_players_in_their_arena(sport, tmp_path):
         floor = (232, 225, 210) if sport == "boxing" else (221, 227, 234)
         assert (np.abs(flat - np.array(floor)).sum(1) < 30).sum() > 500  # the arena's floor
     assert Image.open(gif).n_frames == run.recording.body_q.shape[0]
+
+
+def test_a_fall_beside_another_penalty_names_only_the_faller():
+    """Red steps off the side of the piste as blue falls (both penalised on one step): the bout
+    blames the fall on blue alone — the judge's fall flags, not the penalty term."""
+    import dataclasses
+
+    from tests.test_boxing_env import set_joint_state
+    from warpduel.bout import competition_config
+    from warpduel.envs.factory import make_competition_env
+
+    rules = dataclasses.replace(competition_config("fencing", 2.0, 3.0), start_jitter_pos=0.0, start_jitter_yaw=0.0)
+    env = make_competition_env("fencing", 1, device="cpu", seed=5, config=rules)
+    plain_reset = env.reset
+
+    def reset_off_side_and_lying():
+        plain_reset()
+        q, qd = env.world.default_joint_state()
+        q[0, 0, 1] = 1.3  # red beside the piste
+        q[0, 1, 2] = 0.10  # blue on its back on the ground
+        q[0, 1, 3:7] = [0.0, -np.sin(np.pi / 4), 0.0, np.cos(np.pi / 4)]
+        set_joint_state(env, q, qd)
+        env._prev_qd.assign(env.world.state_0.joint_qd)
+        env._observe()
+        return env.obs_t
+
+    env.reset = reset_off_side_and_lying
+    random = load_player("random", "fencing")
+    bout = run_bouts("fencing", [random, random], [(0, 1)], duration=1.0, seed=5, env=env,
+                     start_distance=3.0).bouts[0]
+    assert {"fall", "out_of_arena"} <= set(bout.reasons), bout
+    assert bout.fell == [False, True]

@@ -297,7 +297,6 @@ def _play(env, sport, players, pairs, groups, duration, seed, record, dev, gen, 
         fin = (term | trunc).cpu().numpy().astype(bool)
         win = info["winner"].cpu().numpy()
         rea = info["reason"].cpu().numpy()
-        pen = info["reward_terms"][..., int(K.T_PENALTY)].cpu().numpy() if "reward_terms" in info else np.zeros((E, 2))
         live = ~done
         damage[live] += dmg[live]
         poses = world.link_poses()  # one host copy per step: closest approach and the recording
@@ -311,10 +310,8 @@ def _play(env, sport, players, pairs, groups, duration, seed, record, dev, gen, 
         ended = live & fin
         done |= ended
         winner[ended], reason[ended], end_step[ended] = win[ended], rea[ended], t
-        # a fall names who fell through the fall penalty; without one, count both
-        fall = ended & ((rea.astype(np.int64) & int(K.REASON_FALL)) != 0)
-        penalised = pen != 0
-        fell[fall] = np.where(penalised[fall].any(axis=1, keepdims=True), penalised[fall], True)
+        # the judge's own fall flags: the penalty term also carries out / too-close / stuck penalties
+        fell[ended] = info["fell"].cpu().numpy()[ended] > 0
         if record and live[0]:  # the finishing step too: no auto-reset has moved world 0 away
             frames.append(poses[0].copy())
             forces.append(force[0].astype(np.float32))

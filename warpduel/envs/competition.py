@@ -19,6 +19,7 @@ Protocol (two-player form of the learner's env protocol, warpduel.learn.rollout)
     in, before the auto-reset), the step's events ``info["touch"] (E, 2) bool`` (a valid hit this
     step: boxing's scoring touches, a fencing blade on target), ``info["scored"] (E, 2)`` (1 where
     the judge put a touch on the scoreboard this step: boxing's touches, a fencer's first one),
+    ``info["fell"] (E, 2)`` (1 where the player fell this step),
     ``info["damage"] (E, 2)`` (damage dealt this step), ``info["winner"] (E,)`` (WINNER_* at an
     episode end, -1 otherwise), ``info["reason"] (E,)`` (REASON_* bit flags, 0 while running) and
     ``info["reward_terms"] (E, 2, 5)`` (r_match, r_close, r_facing, r_energy unweighted; penalty
@@ -291,6 +292,7 @@ class CompetitionEnv:
             "final_obs": self.final_obs_t,
             "touch": wp.to_torch(self._touch).view(*shape),
             "scored": wp.to_torch(self._step_stats).view(*shape, -1)[..., int(K.S_TOUCHES)],
+            "fell": wp.to_torch(self._step_stats).view(*shape, -1)[..., int(K.S_FALL)],
             "damage": wp.to_torch(self._damage).view(*shape),
             "winner": wp.to_torch(self._winner),
             "reason": wp.to_torch(self._reason),
