@@ -54,3 +54,28 @@ def test_decoder_frozen_in_enc_only_and_trained_in_e2e():
         assert same == (phases[-1] == "enc-only"), (it, phases[-1])
     assert phases == ["enc-only", "enc-only", "e2e", "enc-only"]
     assert not all(torch.equal(a, b) for a, b in zip(encoder_before, policy.encoder.parameters()))
+
+
+def test_unfreezing_restarts_the_decoders_adam_momentum():
+    """Enc-only, e2e, Enc-only, e2e with one Adam step per iteration: at the second e2e phase the
+    decoder's first moment is that step's gradient alone — nothing left from the first e2e phase —
+    while its second moment still remembers it (no full-size bias-corrected restart)."""
+    torch.manual_seed(0)
+    env = ToyReachEnv(ToyConfig(num_envs=16, seed=0))
+    policy = Policy(env.obs_dim, PolicyConfig(num_experts=2, body_dim=env.body_dim, action_dim=env.action_dim,
+                                              encoder_hidden=(16,), expert_hidden=(16,), value_hidden=(16,)))
+    trainer = Trainer(env, policy, PPOConfig(steps_per_env=16, minibatch_size=256, epochs=1, lr=1e-2), seed=0)
+    schedule = TransferSchedule("alternating", enc_only_iters=1, alternate_every=1)
+    assert [schedule.unfreezes_at(i) for i in range(5)] == [False, True, False, True, False]
+    beta1, beta2 = trainer.ppo.optimizer.param_groups[0]["betas"]
+    for it in range(4):
+        schedule.apply(policy, it, trainer.ppo)
+        if it == 3:
+            sq_before = [trainer.ppo.optimizer.state[p]["exp_avg_sq"].clone() for p in policy.decoder.parameters()]
+            assert all(trainer.ppo.optimizer.state[p]["exp_avg"].abs().sum() == 0 for p in policy.decoder.parameters())
+        trainer.train_iteration()
+    for p, sq in zip(policy.decoder.parameters(), sq_before):
+        st = trainer.ppo.optimizer.state[p]
+        torch.testing.assert_close(st["exp_avg"], (1 - beta1) * p.grad)
+        torch.testing.assert_close(st["exp_avg_sq"], beta2 * sq + (1 - beta2) * p.grad ** 2)
+        assert sq.abs().sum() > 0
