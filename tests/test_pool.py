@@ -53,6 +53,19 @@ def test_worlds_split_and_snapshots_stay_frozen(tmp_path):
     for side in ("red", "blue"):
         assert 0 <= m[f"{side}/vs_pool_win_rate"] + m[f"{side}/vs_pool_loss_rate"] <= 1
 
+    # a newly loaded snapshot starts its expert-weight filter afresh, not from its predecessor's;
+    # the snapshot that keeps playing keeps its own
+    pool = trainer.pool
+    pool.cfg = dataclasses.replace(POOL, every=1000)  # no snapshot due at iteration 2
+    uniform = pool.players[0].initial_state(pool.k, "cpu")
+    carried = torch.softmax(torch.randn_like(uniform), -1)
+    pool.omega[0] = carried.clone()
+    pool.begin(2, policies)  # iteration 2 again: its pick is the one playing
+    assert torch.equal(pool.omega[0], carried)
+    pool.active[0] = -1  # as if another snapshot had been playing
+    pool.begin(2, policies)
+    assert torch.equal(pool.omega[0], uniform) and not torch.equal(carried, uniform)
+
     # results are booked for the learner of each pool world: world 0 is red's, world 1 blue's
     pool = trainer.pool
     pool.take_results()

@@ -35,7 +35,8 @@ class Moments:
         x = x.reshape(-1, x.shape[-1]).to(torch.float64)
         mean = x.mean(0)
         m2 = ((x - mean) ** 2).sum(0)
-        return Moments(torch.tensor(float(x.shape[0]), dtype=torch.float64, device=x.device), mean, m2)
+        # a fill, not torch.tensor(): that is a blocking host-to-device copy, once per control step
+        return Moments(torch.full((), float(x.shape[0]), dtype=torch.float64, device=x.device), mean, m2)
 
     def merge(self, other: Moments) -> Moments:
         """Moments of the union of both sample sets (exact, order-independent up to rounding)."""

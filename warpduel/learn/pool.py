@@ -13,7 +13,8 @@ ordinary rollout over its own worlds, no per-sample masks. Every ``every`` itera
 iteration 0) each player's policy is copied into its pool, which keeps the last ``size``; each
 iteration draws, per player, the snapshot that plays that iteration (uniformly, from a generator
 seeded by (seed, iteration): nothing to carry across a resume). Snapshots act with their mean
-action and never learn; their expert-weight state ω̂ lives here and is checkpointed.
+action and never learn; their expert-weight state ω̂ lives here and is checkpointed, and starts
+afresh when another snapshot is loaded (a drawn snapshot takes over bouts in progress).
 """
 
 from __future__ import annotations
@@ -92,6 +93,8 @@ class OpponentPool:
             if pick != self.active[p]:
                 self.players[p].load_state_dict(self.snapshots[p][pick])
                 self.active[p] = pick
+                # another policy's expert weights: its own filter state starts afresh (uniform)
+                self.omega[p] = self.players[p].initial_state(self.k, self.device)
 
     def act(self, actions: torch.Tensor) -> None:
         """Write the snapshots' actions into ``actions`` (E, 2, A)."""

@@ -109,6 +109,16 @@ class PPO:
             perm = torch.cat([perm + s * per_shard for s in range(W)], dim=1)
         return perm.to(device)
 
+    def restart_momentum(self, params) -> None:
+        """Zero Adam's first moment of ``params`` in place (a captured graph keeps its buffers),
+        keeping the second moment and the step count: the next steps ramp up from nothing instead
+        of following a stale direction, and with the old gradient scale (no bias-corrected first
+        step at full size)."""
+        for p in params:
+            state = self.optimizer.state.get(p)
+            if state and "exp_avg" in state:
+                state["exp_avg"].zero_()
+
     def _trainable(self) -> list[torch.Tensor]:
         return [p for p in self.policy.parameters() if p.requires_grad]
 

@@ -37,8 +37,17 @@ class TransferSchedule:
         block = (iteration - self.enc_only_iters) // self.alternate_every
         return "e2e" if block % 2 == 0 else "enc-only"
 
-    def apply(self, policy, iteration: int) -> str:
-        """Freeze or unfreeze ``policy``'s motor decoder for ``iteration``; returns the phase."""
+    def unfreezes_at(self, iteration: int) -> bool:
+        """Whether ``iteration`` begins an e2e phase after an Enc-only one."""
+        return iteration > 0 and self.phase(iteration) == "e2e" and self.phase(iteration - 1) == "enc-only"
+
+    def apply(self, policy, iteration: int, ppo=None) -> str:
+        """Freeze or unfreeze ``policy``'s motor decoder for ``iteration``; returns the phase. Where
+        the decoder is unfrozen, ``ppo`` (its learner) restarts the decoder's Adam momentum: the
+        first moment left from the last e2e phase, many iterations old, would otherwise push the
+        decoder for its first ~10 steps in a direction the encoder has since moved away from."""
         phase = self.phase(iteration)
         policy.freeze_decoder(phase == "enc-only")
+        if ppo is not None and self.unfreezes_at(iteration):
+            ppo.restart_momentum(policy.decoder.parameters())
         return phase

@@ -107,7 +107,7 @@ class SelfPlayTrainer:
 
     def train_iteration(self) -> dict[str, float]:
         lap = phase_timer(self.env.device).__enter__()
-        phases = [self.schedule.apply(p, self.iteration) for p in self.policies]
+        phases = [self.schedule.apply(p, self.iteration, ppo) for p, ppo in zip(self.policies, self.ppos)]
         for c, buf in zip(self.collectors, self.buffers):
             c.begin(buf)
         if self.pool is not None:
