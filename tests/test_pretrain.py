@@ -67,9 +67,11 @@ def test_cli_smoke_run_two_iterations_four_worlds(clip_file, tmp_path, cli):
     run = tmp_path / "run"
     res = cli("pretrain", "--worlds", "4", "--iterations", "2", "--device", "cpu", "--run-dir", str(run),
                "--motion", str(clip_file), "--set", "ppo.steps_per_env=12", "--set", "ppo.minibatch_size=24",
-               "--set", "ppo.epochs=1")
+               "--set", "ppo.epochs=1", "--set", "policy.alpha=0.5")
     assert res.returncode == 0, res.stderr
     assert "config.toml" in {p.name for p in run.iterdir()}
+    meta = torch.load(run / "checkpoints" / "decoder.pt", weights_only=True)["meta"]
+    assert (meta["alpha"], meta["action_std"], meta["obs_clip"]) == (0.5, 0.1, 10.0)  # what transfer builds on
     assert len((run / "metrics.jsonl").read_text().splitlines()) == 2
     res = cli("plot", str(run), "-o", str(tmp_path / "curves.png"))
     assert res.returncode == 0 and (tmp_path / "curves.png").stat().st_size > 1000

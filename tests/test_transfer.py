@@ -42,7 +42,9 @@ def test_transfer_smoke_and_frozen_decoder(sport, tmp_path):
 
 
 def test_e2e_schedule_trains_the_decoder(tmp_path):
-    path, imitation = _decoder(tmp_path, "boxing", action_std=0.05)
+    imitation = Policy(3 * 266, PolicyConfig.for_sport("boxing", action_std=0.05, alpha=0.5, obs_clip=5.0))
+    path = imitation.save_decoder(tmp_path / "decoder.pt", meta={"sport": "boxing", "iteration": 0,
+                                                                 **imitation.decoder_settings()})
     cfg = TransferConfig(sport="boxing", source=str(path), worlds=2, iterations=1, checkpoint_every=1,
                          shared_policy=True, schedule=TransferSchedule("e2e"),
                          ppo=PPOConfig(steps_per_env=16, minibatch_size=16, epochs=1, lr=1e-3))
@@ -50,8 +52,10 @@ def test_e2e_schedule_trains_the_decoder(tmp_path):
     saved = torch.load(tmp_path / "run" / "checkpoints" / "player_shared.pt", weights_only=True)
     changed = [not torch.equal(saved["state_dict"][f"decoder.{k}"], v) for k, v in imitation.decoder.state_dict().items()]
     assert any(changed)
-    # The player explores with the noise its decoder was trained under.
+    # The player explores with the noise, filters expert weights with the α and clips observations
+    # as its decoder was trained.
     assert saved["policy_config"]["action_std"] == 0.05
+    assert (saved["policy_config"]["alpha"], saved["policy_config"]["obs_clip"]) == (0.5, 5.0)
     torch.testing.assert_close(saved["state_dict"]["log_std"].exp(), torch.full((51,), 0.05))
 
 

@@ -70,8 +70,8 @@ def decoder_from_checkpoint(path: Path) -> Path:
     tmp = Path(tempfile.mkdtemp(prefix="warpduel-decoder-"))
     atexit.register(shutil.rmtree, tmp, ignore_errors=True)
     return policy.save_decoder(tmp / "decoder.pt", meta={"sport": cfg.sport, "iteration": iteration,
-                                                         "sim": cfg.sim.dynamics(),
-                                                         "action_std": policy.cfg.action_std, "checkpoint": str(path)})
+                                                         "sim": cfg.sim.dynamics(), "checkpoint": str(path),
+                                                         **policy.decoder_settings()})
 
 
 def decoder_origin(decoder_path: Path, decoder: dict) -> Path:
@@ -103,10 +103,13 @@ def build_player_policy(sport: str, obs_dim: int, body_dim: int, action_dim: int
     """A fresh task encoder for the sport's observation on top of the pretrained decoder."""
     check_decoder(sport, decoder_path, decoder)
     desc = decoder["decoder"]
-    # The players explore with the noise the decoder was trained under (older files: the cfg's 0.1).
-    std = float(decoder.get("meta", {}).get("action_std", PolicyConfig.action_std))
+    # The players explore with the noise, filter their expert weights with the α and normalise
+    # observations as the decoder was trained (older files hold only the noise: the defaults).
+    meta = decoder.get("meta", {})
+    shared = {k: type(getattr(PolicyConfig, k))(meta.get(k, getattr(PolicyConfig, k)))
+              for k in ("action_std", "alpha", "normalize_obs", "obs_clip")}
     cfg = PolicyConfig.for_sport(sport, num_experts=desc["num_experts"], expert_hidden=tuple(desc["expert_hidden"]),
-                                 body_dim=body_dim, action_dim=action_dim, action_std=std)
+                                 body_dim=body_dim, action_dim=action_dim, **shared)
     policy = Policy(obs_dim, cfg).to(device)
     policy.load_decoder(decoder)
     return policy

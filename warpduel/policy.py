@@ -283,6 +283,12 @@ class Policy(nn.Module):
     def decoder_frozen(self) -> bool:
         return not any(p.requires_grad for p in self.decoder.parameters())
 
+    def decoder_settings(self) -> dict[str, Any]:
+        """The settings a player built on this decoder must share with it (saved in its meta): the
+        exploration noise, the expert-weight filter α and the observation normalisation."""
+        c = self.cfg
+        return {"action_std": c.action_std, "alpha": c.alpha, "normalize_obs": c.normalize_obs, "obs_clip": c.obs_clip}
+
     def save_decoder(self, path: str | os.PathLike, meta: dict[str, Any] | None = None) -> Path:
         """Write the motor decoder and the body-state normaliser statistics it was trained with.
         ``meta`` (e.g. sport, iteration) travels along so transfer can check what it loads."""

@@ -185,7 +185,7 @@ def pretrain(cfg: PretrainConfig, run_dir: str | Path, *, device: str = "cpu", r
             trainer.save(ckpt_dir / f"iter_{trainer.iteration:06d}.pt", config=config_to_dict(cfg))
             policy.save_decoder(ckpt_dir / "decoder.pt", meta={"sport": cfg.sport, "iteration": trainer.iteration,
                                                                  "sim": cfg.sim.dynamics(),
-                                                                 "action_std": policy.cfg.action_std})
+                                                                 **policy.decoder_settings()})
 
         metrics = runner.train(trainer, save_extra=save_extra, extra_metrics=add_metrics,
                                on_iteration=on_iteration, time_limit_s=time_limit_s)
