@@ -46,8 +46,9 @@ train() {  # KIND SPORT NAME MINUTES ARGS... : start or resume
   bring_back "$R/$name" "$name"
 }
 
-src() {  # the pretrain run a transfer starts from: this machine's, else the campaign store
-  if [ -f "$R/$1/config.toml" ]; then echo "$R/$1"; else echo "campaign/gpu/$1"; fi
+src() {  # the pretrain run a transfer starts from: this machine's, else PRE_SRC/NAME (e.g. PRE_SRC=campaign/cpu:
+  # the CPU lineages' decoders), else the GPU campaign store
+  if [ -f "$R/$1/config.toml" ]; then echo "$R/$1"; elif [ -n "${PRE_SRC:-}" ]; then echo "$PRE_SRC/$1"; else echo "campaign/gpu/$1"; fi
 }
 
 bouts() {  # SPORT RED BLUE N NAME
