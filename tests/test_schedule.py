@@ -79,3 +79,30 @@ def test_unfreezing_restarts_the_decoders_adam_momentum():
         torch.testing.assert_close(st["exp_avg"], (1 - beta1) * p.grad)
         torch.testing.assert_close(st["exp_avg_sq"], beta2 * sq + (1 - beta2) * p.grad ** 2)
         assert sq.abs().sum() > 0
+
+
+def test_each_phase_resumes_at_its_own_learning_rate(tmp_path):
+    """The KL rule drives Enc-only and e2e to different rates: each phase picks up where its last
+    stretch ended (also across a checkpoint), not at the other phase's rate."""
+    torch.manual_seed(0)
+    env = ToyReachEnv(ToyConfig(num_envs=16, seed=0))
+    policy = Policy(env.obs_dim, PolicyConfig(num_experts=2, body_dim=env.body_dim, action_dim=env.action_dim,
+                                              encoder_hidden=(16,), expert_hidden=(16,), value_hidden=(16,)))
+    cfg = PPOConfig(steps_per_env=16, minibatch_size=64, epochs=2, lr=1e-3, adaptive_lr=True, target_kl=0.01,
+                    lr_min=1e-6, lr_max=1e-2)
+    trainer = Trainer(env, policy, cfg, seed=0)
+    schedule = TransferSchedule("alternating", enc_only_iters=1, alternate_every=1)
+    ended = {}
+    for it in range(4):
+        phase = schedule.apply(policy, it, trainer.ppo)
+        if it >= 2:
+            assert trainer.ppo.lr == ended[phase], (it, phase)
+        trainer.train_iteration()
+        ended[phase] = trainer.ppo.lr
+    assert ended["e2e"] != ended["enc-only"]
+    trainer.save(tmp_path / "ckpt.pt")
+    other = Trainer(env, Policy(env.obs_dim, policy.cfg), cfg, seed=0)
+    other.load(tmp_path / "ckpt.pt")
+    assert other.ppo.lr == ended["e2e"]  # the checkpoint was taken after an e2e iteration
+    assert schedule.apply(other.policy, 4, other.ppo) == "enc-only"
+    assert other.ppo.lr == ended["enc-only"]  # the rate Enc-only ended at, from the checkpoint

@@ -72,6 +72,8 @@ class PPO:
         self.optimizer = torch.optim.Adam(policy.parameters(), lr=self._lr_t if self.graphed else cfg.lr,
                                           eps=cfg.adam_eps, capturable=self.graphed)
         self._graph = GraphedStep(self._static_step, lambda: self.optimizer.zero_grad(set_to_none=True))
+        self._phase: str | None = None  # the transfer phase being trained, and the lr each one ended at
+        self._phase_lr: dict[str, float] = {}
         self._static: dict[str, Any] = {}
         # Minibatch order: the *same* seed on every rank (not seed+rank). Ranks hold different
         # data, so identical index patterns cost nothing, and it lets `emulate_ranks` reproduce
@@ -93,6 +95,20 @@ class PPO:
     def set_lr(self, lr: float) -> None:
         """Restart the learning rate at ``lr`` (a resumed run given a new ppo.lr)."""
         self._set_lr(float(lr))
+        self._phase_lr.clear()
+
+    def enter_phase(self, phase: str) -> None:
+        """A transfer phase (Enc-only / e2e) resumes at the learning rate its previous stretch ended
+        with: the KL rule drives the two to rates orders of magnitude apart (a frozen decoder allows
+        large encoder steps), and carrying one into the other spends the first iteration of every
+        e2e phase far outside the trust region."""
+        if phase == self._phase:
+            return
+        if self._phase is not None:
+            self._phase_lr[self._phase] = self.lr
+        if phase in self._phase_lr:
+            self._set_lr(self._phase_lr[phase])
+        self._phase = phase
 
     def _minibatches(self, n_local: int, device) -> torch.Tensor:
         """Index sets of one epoch, (num_minibatches, size). Per (real or emulated) rank: a
@@ -289,7 +305,8 @@ class PPO:
         opt = {"state": {i: {k: (v.detach().cpu() if k == "step" else v) for k, v in st.items()}
                          for i, st in opt["state"].items()},
                "param_groups": [{**g, "lr": float(g["lr"]), "capturable": False} for g in opt["param_groups"]]}
-        return {"optimizer": opt, "generator": self.generator.get_state(), "lr": self.lr}
+        return {"optimizer": opt, "generator": self.generator.get_state(), "lr": self.lr, "phase": self._phase,
+                "phase_lr": dict(self._phase_lr)}
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         if "optimizer" in state:
@@ -305,6 +322,7 @@ class PPO:
         self._set_lr(float(state["lr"] if "lr" in state else state["optimizer"]["param_groups"][0]["lr"]))
         self._graph.invalidate()  # the captured step read the optimiser state just replaced
         self.generator.set_state(state["generator"].cpu())
+        self._phase, self._phase_lr = state.get("phase"), dict(state.get("phase_lr", {}))  # older files: none
 
 
 class phase_timer:

@@ -42,12 +42,15 @@ class TransferSchedule:
         return iteration > 0 and self.phase(iteration) == "e2e" and self.phase(iteration - 1) == "enc-only"
 
     def apply(self, policy, iteration: int, ppo=None) -> str:
-        """Freeze or unfreeze ``policy``'s motor decoder for ``iteration``; returns the phase. Where
-        the decoder is unfrozen, ``ppo`` (its learner) restarts the decoder's Adam momentum: the
-        first moment left from the last e2e phase, many iterations old, would otherwise push the
-        decoder for its first ~10 steps in a direction the encoder has since moved away from."""
+        """Freeze or unfreeze ``policy``'s motor decoder for ``iteration``; returns the phase. ``ppo``
+        (its learner) takes up the phase's learning rate, and where the decoder is unfrozen restarts
+        the decoder's Adam momentum: the first moment left from the last e2e phase, many iterations
+        old, would otherwise push the decoder for its first ~10 steps in a direction the encoder has
+        since moved away from."""
         phase = self.phase(iteration)
         policy.freeze_decoder(phase == "enc-only")
-        if ppo is not None and self.unfreezes_at(iteration):
-            ppo.restart_momentum(policy.decoder.parameters())
+        if ppo is not None:
+            ppo.enter_phase(phase)  # each phase's own learning rate
+            if self.unfreezes_at(iteration):
+                ppo.restart_momentum(policy.decoder.parameters())
         return phase
