@@ -65,6 +65,21 @@ def test_worlds_split_and_snapshots_stay_frozen(tmp_path):
     pool.active[0] = -1  # as if another snapshot had been playing
     pool.begin(2, policies)
     assert torch.equal(pool.omega[0], uniform) and not torch.equal(carried, uniform)
+    # a new snapshot taken (the list shifts) while the one playing stays drawn: still its own state
+    pool.cfg = dataclasses.replace(POOL, size=3, every=1)
+    playing = {k: v.clone() for k, v in pool.players[0].state_dict().items()}
+    for it in range(3, 40):
+        with torch.no_grad():  # every snapshot its own weights, so a snapshot is known by them
+            next(policies[0].parameters()).add_(1.0)
+        pool.omega[0] = carried.clone()
+        before = pool.active[0]
+        pool.begin(it, policies)
+        if _same(pool.snapshots[0][pool.active[0]], playing):  # the same snapshot plays on
+            assert torch.equal(pool.omega[0], carried), it
+            break
+        playing = {k: v.clone() for k, v in pool.players[0].state_dict().items()}
+    else:
+        raise AssertionError(f"no iteration kept its snapshot (last active {before})")
 
     # results are booked for the learner of each pool world: world 0 is red's, world 1 blue's
     pool = trainer.pool

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import pytest
 import torch
 
@@ -95,6 +97,8 @@ def test_each_phase_resumes_at_its_own_learning_rate(tmp_path):
     ended = {}
     for it in range(4):
         phase = schedule.apply(policy, it, trainer.ppo)
+        if it == 1:
+            assert trainer.ppo.lr == cfg.lr  # the first e2e phase starts at ppo.lr, not Enc-only's rate
         if it >= 2:
             assert trainer.ppo.lr == ended[phase], (it, phase)
         trainer.train_iteration()
@@ -106,3 +110,9 @@ def test_each_phase_resumes_at_its_own_learning_rate(tmp_path):
     assert other.ppo.lr == ended["e2e"]  # the checkpoint was taken after an e2e iteration
     assert schedule.apply(other.policy, 4, other.ppo) == "enc-only"
     assert other.ppo.lr == ended["enc-only"]  # the rate Enc-only ended at, from the checkpoint
+    # without the adaptive rate there is one rate: a phase switch leaves it alone
+    fixed = Trainer(env, Policy(env.obs_dim, policy.cfg), dataclasses.replace(cfg, adaptive_lr=False), seed=0)
+    for it in range(3):
+        schedule.apply(fixed.policy, it, fixed.ppo)
+        assert fixed.ppo.lr == cfg.lr
+        fixed.train_iteration()

@@ -159,6 +159,14 @@ def test_a_run_resumes_after_its_pretrain_run_is_gone(tmp_path, cli):
     noisy, _ = _decoder(tmp_path, "fencing", action_std=0.05)
     with pytest.raises(WarpduelError, match="noise std 0.05"):
         keep_decoder(run, noisy)
+    other = Policy(3 * 266, PolicyConfig.for_sport("fencing", alpha=0.5))  # players of that age had α 0.9
+    other.save_decoder(tmp_path / "alpha.pt", meta={"sport": "fencing", **other.decoder_settings()})
+    with pytest.raises(WarpduelError, match="policy.alpha = 0.5"):
+        keep_decoder(run, tmp_path / "alpha.pt")
+    other.save_decoder(path, meta={"sport": "fencing", **other.decoder_settings()})  # where the run's --from was
+    with pytest.raises(WarpduelError, match="policy.alpha = 0.5"):  # nor is it taken on a resume
+        transfer(dataclasses.replace(cfg, iterations=3), run, resume=True)
+    path.unlink()
     res = cli("campaign", "keep-decoder", str(run), str(tmp_path / "moved.pt"))
     assert res.returncode == 0, res.stderr
     with pytest.raises(WarpduelError, match="already keeps the decoder"):

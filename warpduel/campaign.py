@@ -96,10 +96,11 @@ def keep_decoder(run_dir: str | Path, pretrain: str | Path, force: bool = False)
     """Give a transfer run (or store) written before runs kept their starting decoder the decoder
     file ``--resume`` needs, from ``pretrain`` (a run, store, checkpoint or decoder.pt of the same
     sport, architecture and physics): the resumed weights come from the run's checkpoint, so only
-    the decoder's shapes, noise and physics matter. Refused when they do not fit the checkpoint."""
+    the decoder's shapes, noise, α / observation normalisation and physics matter. Refused when they
+    do not fit the checkpoint."""
     import torch
 
-    from warpduel.players import check_decoder, read_decoder, resolve_decoder
+    from warpduel.players import check_decoder, check_legacy_settings, read_decoder, resolve_decoder
     from warpduel.transfer import STARTING_DECODER, config_from_toml, physics_of_decoder
 
     run = Path(run_dir)
@@ -113,6 +114,7 @@ def keep_decoder(run_dir: str | Path, pretrain: str | Path, force: bool = False)
     path = resolve_decoder(pretrain)
     decoder = read_decoder(path)
     check_decoder(cfg.sport, Path(pretrain), decoder)
+    check_legacy_settings(Path(pretrain), decoder, run)
     physics_of_decoder(cfg, Path(pretrain), decoder, resume=True)  # the run's saved physics must be the decoder's
     for name, part in latest["state"].items():
         if not name.startswith("policy"):

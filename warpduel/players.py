@@ -98,6 +98,22 @@ def check_decoder(sport: str, decoder_path: Path, decoder: dict) -> None:
                             f"{desc['action_dim']}, the {sport} character has {body_dim} / {action_dim}")
 
 
+SHARED_SETTINGS = ("action_std", "alpha", "normalize_obs", "obs_clip")  # what a player takes from its decoder
+
+
+def check_legacy_settings(decoder_path: Path, decoder: dict, run: Path) -> None:
+    """A decoder given to a run written before runs kept theirs: its players were built with the
+    default α and observation normalisation (players took only the noise from decoders then), so a
+    decoder trained otherwise would change them on resume."""
+    meta = decoder.get("meta", {})
+    for key in SHARED_SETTINGS[1:]:
+        default = getattr(PolicyConfig, key)
+        if key in meta and meta[key] != default:
+            raise WarpduelError(f"{decoder_path}: a decoder trained with policy.{key} = {meta[key]}; {run}'s "
+                                f"players were built with {default}",
+                                hint="give it a decoder of the pretraining it started from")
+
+
 def build_player_policy(sport: str, obs_dim: int, body_dim: int, action_dim: int, decoder_path: Path,
                         decoder: dict, device) -> Policy:
     """A fresh task encoder for the sport's observation on top of the pretrained decoder."""
@@ -106,8 +122,7 @@ def build_player_policy(sport: str, obs_dim: int, body_dim: int, action_dim: int
     # The players explore with the noise, filter their expert weights with the α and normalise
     # observations as the decoder was trained (older files hold only the noise: the defaults).
     meta = decoder.get("meta", {})
-    shared = {k: type(getattr(PolicyConfig, k))(meta.get(k, getattr(PolicyConfig, k)))
-              for k in ("action_std", "alpha", "normalize_obs", "obs_clip")}
+    shared = {k: type(getattr(PolicyConfig, k))(meta.get(k, getattr(PolicyConfig, k))) for k in SHARED_SETTINGS}
     cfg = PolicyConfig.for_sport(sport, num_experts=desc["num_experts"], expert_hidden=tuple(desc["expert_hidden"]),
                                  body_dim=body_dim, action_dim=action_dim, **shared)
     policy = Policy(obs_dim, cfg).to(device)

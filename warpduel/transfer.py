@@ -16,7 +16,8 @@ from warpduel.errors import WarpduelError
 from warpduel.learn.config import PPOConfig, upgrade_run_settings
 from warpduel.learn.pool import PoolConfig
 from warpduel.learn.schedule import TransferSchedule
-from warpduel.players import build_player_policy, check_decoder, decoder_origin, read_decoder, resolve_decoder, save_player
+from warpduel.players import (build_player_policy, check_decoder, check_legacy_settings, decoder_origin, read_decoder,
+                              resolve_decoder, save_player)
 
 
 @dataclass(frozen=True)
@@ -137,6 +138,8 @@ def transfer(cfg: TransferConfig, run_dir: str | Path, *, device: str = "cpu", r
     decoder_path = starting_decoder(cfg, Path(run_dir), resume)
     decoder = read_decoder(decoder_path)
     check_decoder(cfg.sport, decoder_path, decoder)  # before anything is written or simulated
+    if resume and not (Path(run_dir) / STARTING_DECODER).is_file():  # a run from before runs kept theirs
+        check_legacy_settings(decoder_path, decoder, Path(run_dir))
     cfg = physics_of_decoder(cfg, decoder_path, decoder, resume)
     with Runner(cfg, run_dir, device=device, resume=resume, resume_changes=resume_changes) as runner:
         env = make_competition_env(cfg.sport, num_envs=cfg.worlds, device=runner.device, seed=runner.seed,

@@ -83,10 +83,12 @@ class OpponentPool:
         empty (a compact campaign restart keeps no snapshots) — then load this iteration's
         snapshot of each player."""
         if iteration % self.cfg.every == 0 or not all(self.snapshots):
-            for pool, policy in zip(self.snapshots, policies):
+            for p, (pool, policy) in enumerate(zip(self.snapshots, policies)):
                 pool.append({k: v.detach().clone() for k, v in policy.state_dict().items()})
-                del pool[: max(0, len(pool) - self.cfg.size)]
-            self.active = [-1, -1]  # the list moved: reload
+                dropped = max(0, len(pool) - self.cfg.size)
+                del pool[:dropped]
+                # the list moved: the snapshot playing keeps its place unless it was dropped
+                self.active[p] = self.active[p] - dropped if self.active[p] >= dropped else -1
         gen = torch.Generator().manual_seed(self.seed * 1_000_003 + iteration)
         for p in (0, 1):
             pick = int(torch.randint(len(self.snapshots[p]), (1,), generator=gen))

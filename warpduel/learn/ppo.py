@@ -101,13 +101,14 @@ class PPO:
         """A transfer phase (Enc-only / e2e) resumes at the learning rate its previous stretch ended
         with: the KL rule drives the two to rates orders of magnitude apart (a frozen decoder allows
         large encoder steps), and carrying one into the other spends the first iteration of every
-        e2e phase far outside the trust region."""
-        if phase == self._phase:
+        e2e phase far outside the trust region. A phase not trained before starts at ``ppo.lr``; the
+        phase a checkpoint was taken in keeps its rate. Without the adaptive rate: nothing to do."""
+        if phase == self._phase or not self.cfg.adaptive_lr:
             return
         if self._phase is not None:
             self._phase_lr[self._phase] = self.lr
-        if phase in self._phase_lr:
-            self._set_lr(self._phase_lr[phase])
+            cfg = self.cfg  # (a resumed run may have changed the clamps)
+            self._set_lr(min(cfg.lr_max, max(cfg.lr_min, self._phase_lr.get(phase, cfg.lr))))
         self._phase = phase
 
     def _minibatches(self, n_local: int, device) -> torch.Tensor:
