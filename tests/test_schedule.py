@@ -35,15 +35,19 @@ def test_inconsistent_values(kwargs, match):
         TransferSchedule(**kwargs).validate()
 
 
+def _toy_policy():
+    torch.manual_seed(0)
+    env = ToyReachEnv(ToyConfig(num_envs=16, seed=0))
+    return env, Policy(env.obs_dim, PolicyConfig(num_experts=2, body_dim=env.body_dim, action_dim=env.action_dim,
+                                                 encoder_hidden=(16,), expert_hidden=(16,), value_hidden=(16,)))
+
+
 def _decoder(policy):
     return [p.detach().clone() for p in policy.decoder.parameters()]
 
 
 def test_decoder_frozen_in_enc_only_and_trained_in_e2e():
-    torch.manual_seed(0)
-    env = ToyReachEnv(ToyConfig(num_envs=16, seed=0))
-    policy = Policy(env.obs_dim, PolicyConfig(num_experts=2, body_dim=env.body_dim, action_dim=env.action_dim,
-                                              encoder_hidden=(16,), expert_hidden=(16,), value_hidden=(16,)))
+    env, policy = _toy_policy()
     trainer = Trainer(env, policy, PPOConfig(steps_per_env=16, minibatch_size=128, epochs=2, lr=1e-2), seed=0)
     schedule = TransferSchedule("alternating", enc_only_iters=2, alternate_every=1)
     encoder_before = [p.detach().clone() for p in policy.encoder.parameters()]
@@ -62,10 +66,7 @@ def test_unfreezing_restarts_the_decoders_adam_momentum():
     """Enc-only, e2e, Enc-only, e2e with one Adam step per iteration: at the second e2e phase the
     decoder's first moment is that step's gradient alone — nothing left from the first e2e phase —
     while its second moment still remembers it (no full-size bias-corrected restart)."""
-    torch.manual_seed(0)
-    env = ToyReachEnv(ToyConfig(num_envs=16, seed=0))
-    policy = Policy(env.obs_dim, PolicyConfig(num_experts=2, body_dim=env.body_dim, action_dim=env.action_dim,
-                                              encoder_hidden=(16,), expert_hidden=(16,), value_hidden=(16,)))
+    env, policy = _toy_policy()
     trainer = Trainer(env, policy, PPOConfig(steps_per_env=16, minibatch_size=256, epochs=1, lr=1e-2), seed=0)
     schedule = TransferSchedule("alternating", enc_only_iters=1, alternate_every=1)
     assert [schedule.unfreezes_at(i) for i in range(5)] == [False, True, False, True, False]
@@ -86,10 +87,7 @@ def test_unfreezing_restarts_the_decoders_adam_momentum():
 def test_each_phase_resumes_at_its_own_learning_rate(tmp_path):
     """The KL rule drives Enc-only and e2e to different rates: each phase picks up where its last
     stretch ended (also across a checkpoint), not at the other phase's rate."""
-    torch.manual_seed(0)
-    env = ToyReachEnv(ToyConfig(num_envs=16, seed=0))
-    policy = Policy(env.obs_dim, PolicyConfig(num_experts=2, body_dim=env.body_dim, action_dim=env.action_dim,
-                                              encoder_hidden=(16,), expert_hidden=(16,), value_hidden=(16,)))
+    env, policy = _toy_policy()
     cfg = PPOConfig(steps_per_env=16, minibatch_size=64, epochs=2, lr=1e-3, adaptive_lr=True, target_kl=0.01,
                     lr_min=1e-6, lr_max=1e-2)
     trainer = Trainer(env, policy, cfg, seed=0)
