@@ -152,8 +152,32 @@ def test_freezing_the_decoder_recaptures():
         assert torch.equal(v, before[k]), k  # a frozen decoder is not stepped by the captured Adam
 
 
+@cuda_only
+def test_the_schedule_switches_a_graphed_learner():
+    """Enc-only, e2e, Enc-only, e2e through TransferSchedule on a graphed learner: each phase takes
+    up its own learning rate in the captured lr tensor, and the decoder's momentum restarts in
+    Adam's captured buffers (in place), as on the CPU (tests/test_schedule.py)."""
+    from warpduel.learn.schedule import TransferSchedule
+
+    schedule = TransferSchedule("alternating", enc_only_iters=1, alternate_every=1)
+    tr = _trainer(True, "cuda:0")
+    ended = {}
+    for it in range(4):
+        phase = schedule.apply(tr.policy, it, tr.ppo)
+        want = tr.ppo.cfg.lr if it == 1 else ended.get(phase, tr.ppo.lr)
+        assert abs(tr.ppo.lr - want) <= 1e-6 * want, (it, phase, tr.ppo.lr, want)  # (float32 on the device)
+        if it == 3:  # the second unfreeze: the decoder's first moment restarted
+            assert all(float(tr.ppo.optimizer.state[p]["exp_avg"].abs().sum()) == 0
+                       for p in tr.policy.decoder.parameters())
+        tr.train_iteration()
+        ended[phase] = tr.ppo.lr
+    assert tr.ppo._graph.captures >= 2  # the flips recaptured the step
+    assert all(float(tr.ppo.optimizer.state[p]["exp_avg"].abs().sum()) > 0 for p in tr.policy.decoder.parameters())
+
+
 if __name__ == "__main__":
     test_device_lr_rule_is_the_host_rule()  # (the fallback test needs pytest's monkeypatch)
     test_graphed_update_matches_eager_and_resumes_on_the_cpu()
     test_freezing_the_decoder_recaptures()
+    test_the_schedule_switches_a_graphed_learner()
     print("cuda graph tests passed")
