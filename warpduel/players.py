@@ -17,7 +17,7 @@ import torch
 from warpduel.config import sport_config
 from warpduel.errors import WarpduelError
 from warpduel.learn.checkpoint import FORMAT as CHECKPOINT_FORMAT, atomic_torch_save
-from warpduel.policy import DECODER_FORMAT, Policy, PolicyConfig, read_decoder
+from warpduel.policy import DECODER_FORMAT, DECODER_SETTINGS, Policy, PolicyConfig, read_decoder
 
 PLAYER_FORMAT = "warpduel-player-1"
 
@@ -98,15 +98,12 @@ def check_decoder(sport: str, decoder_path: Path, decoder: dict) -> None:
                             f"{desc['action_dim']}, the {sport} character has {body_dim} / {action_dim}")
 
 
-SHARED_SETTINGS = ("action_std", "alpha", "normalize_obs", "obs_clip")  # what a player takes from its decoder
-
-
 def check_legacy_settings(decoder_path: Path, decoder: dict, run: Path) -> None:
     """A decoder given to a run written before runs kept theirs: its players were built with the
     default α and observation normalisation (players took only the noise from decoders then), so a
     decoder trained otherwise would change them on resume."""
     meta = decoder.get("meta", {})
-    for key in SHARED_SETTINGS[1:]:
+    for key in (k for k in DECODER_SETTINGS if k != "action_std"):
         default = getattr(PolicyConfig, key)
         if key in meta and meta[key] != default:
             raise WarpduelError(f"{decoder_path}: a decoder trained with policy.{key} = {meta[key]}; {run}'s "
@@ -122,7 +119,7 @@ def build_player_policy(sport: str, obs_dim: int, body_dim: int, action_dim: int
     # The players explore with the noise, filter their expert weights with the α and normalise
     # observations as the decoder was trained (older files hold only the noise: the defaults).
     meta = decoder.get("meta", {})
-    shared = {k: type(getattr(PolicyConfig, k))(meta.get(k, getattr(PolicyConfig, k))) for k in SHARED_SETTINGS}
+    shared = {k: type(getattr(PolicyConfig, k))(meta.get(k, getattr(PolicyConfig, k))) for k in DECODER_SETTINGS}
     cfg = PolicyConfig.for_sport(sport, num_experts=desc["num_experts"], expert_hidden=tuple(desc["expert_hidden"]),
                                  body_dim=body_dim, action_dim=action_dim, **shared)
     policy = Policy(obs_dim, cfg).to(device)

@@ -34,6 +34,9 @@ from warpduel.learn.checkpoint import atomic_torch_save
 from warpduel.learn.normalizer import RunningNormalizer
 
 DECODER_FORMAT = "warpduel.motor_decoder/1"
+# The policy settings a player built on a decoder takes from it (kept in the decoder's meta): the
+# exploration noise, the expert-weight filter α and the observation normalisation.
+DECODER_SETTINGS = ("action_std", "alpha", "normalize_obs", "obs_clip")
 
 
 def read_decoder(path: str | os.PathLike) -> dict:
@@ -284,10 +287,8 @@ class Policy(nn.Module):
         return not any(p.requires_grad for p in self.decoder.parameters())
 
     def decoder_settings(self) -> dict[str, Any]:
-        """The settings a player built on this decoder must share with it (saved in its meta): the
-        exploration noise, the expert-weight filter α and the observation normalisation."""
-        c = self.cfg
-        return {"action_std": c.action_std, "alpha": c.alpha, "normalize_obs": c.normalize_obs, "obs_clip": c.obs_clip}
+        """The ``DECODER_SETTINGS`` a player built on this decoder must share with it (saved in its meta)."""
+        return {key: getattr(self.cfg, key) for key in DECODER_SETTINGS}
 
     def save_decoder(self, path: str | os.PathLike, meta: dict[str, Any] | None = None) -> Path:
         """Write the motor decoder and the body-state normaliser statistics it was trained with.
