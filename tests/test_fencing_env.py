@@ -17,6 +17,7 @@ from warpduel.envs.competition_config import FencingConfig
 from warpduel.envs.fencing import FencingEnv
 from warpduel.errors import WarpduelError
 from warpduel.kernels import competition as K
+from warpduel.motion.quat import quat_mul
 
 E = 3
 WIN = 9  # 0.3 s counter-touch window in 30 Hz steps
@@ -287,6 +288,54 @@ def test_scripted_thrust_wins_the_bout(env):
     assert env._steps.numpy().tolist() == [0, n, n] and (env.obs_t[0, :, -2:] == 0).all()  # world 0 restarted
     stats = env.consume_stats()
     assert stats["episodes"] == 1 and stats["win_p0"] == 1 and stats["r_match_p0"] == 1.0 and stats["touches_p0"] == 1
+
+
+def _turned_and_swapped(q, qd):
+    """World 0's joint state turned by π about the arena centre with the players exchanged."""
+    rot = np.diag([-1.0, -1.0, 1.0])
+    qz = np.array([0.0, 0.0, 1.0, 0.0])
+    q1, qd1 = q[::-1].astype(np.float64), qd[::-1].astype(np.float64)
+    q1[:, :3] = q1[:, :3] @ rot.T
+    q1[:, 3:7] = quat_mul(np.broadcast_to(qz, q1[:, 3:7].shape), q1[:, 3:7])
+    qd1[:, :3] = qd1[:, :3] @ rot.T
+    qd1[:, 3:6] = qd1[:, 3:6] @ rot.T
+    return q1, qd1
+
+
+def test_a_turned_and_swapped_world_plays_the_same_bout_with_the_colours_exchanged(env):
+    """World 1 is world 0 turned by π with the players exchanged, and its player 1 makes world 0's
+    player 0's thrust: physics, contact sensing, observations, rewards and the judge must then give
+    the same bout with red and blue exchanged (so a colour's record reflects its policy only)."""
+    env.reset()
+    env.consume_stats()
+    q, qd = env.world.default_joint_state()
+    q[0, 1, 7:] += np.random.default_rng(3).uniform(-0.05, 0.05, q.shape[-1] - 7)  # the two unalike
+    q[0, 1, 1] -= 0.21  # the blade is in the right hand
+    q[1], qd[1] = _turned_and_swapped(q[0], qd[0])
+    set_joint_state(env, q, qd)
+    env._prev_qd.assign(env.world.state_0.joint_qd)
+    env._observe()
+    actions = torch.zeros(E, 2, 51)
+    shoulder = env.world.layout.action_index("rshoulder", 1)
+    actions[0, 0, shoulder] = actions[1, 1, shoulder] = -1.57
+    obs = env.obs_t
+    assert (obs[0, 0] - obs[0, 1]).abs().max() > 0.1
+    np.testing.assert_allclose(obs[1].flip(0).numpy(), obs[0].numpy(), atol=1e-4)
+    touched = False
+    for _ in range(40):
+        obs, r, term, trunc, info = env.step(actions)
+        for key in ("final_obs", "reward_terms"):
+            np.testing.assert_allclose(info[key][1].flip(0).numpy(), info[key][0].numpy(), atol=2e-3, err_msg=key)
+        np.testing.assert_allclose(r[1].flip(0).numpy(), r[0].numpy(), atol=2e-3)
+        for key in ("touch", "scored", "fell"):
+            assert info[key][1].flip(0).tolist() == info[key][0].tolist(), key
+        touched |= bool(info["touch"][0, 0])
+        assert term[0] == term[1] and trunc[0] == trunc[1]
+        if term[0]:
+            break
+    assert touched and term[0]
+    assert info["winner"][:2].tolist() == [K.WINNER_P0, K.WINNER_P1]
+    assert info["reason"][0] == info["reason"][1] == K.REASON_TOUCH
 
 
 def test_out_of_piste_terminates_only_that_world_and_the_rear_limit_concedes(env):
