@@ -10,8 +10,9 @@ Reward per player: r = r_match + w_close r_close + w_facing r_facing − w_energ
   shapes (see warpduel/envs/competition.py).
 * r_facing = exp(−5 |v̄·v̂ − 1|), v̄ = unit vector from own to opponent root on the ground, v̂ = own
   facing direction.
-* r_energy = κ_dist(l) Σ_j ‖a_j‖², a_j = Δ joint_qd / dt over the control step (the 51 joint angle
-  rates, root excluded), κ_dist = 1 − exp(−50 max(0, l − 1)²), l = horizontal root distance.
+* r_energy = κ_dist(l) max(0, Σ_j ‖a_j‖² − energy_deadzone), a_j = Δ joint_qd over the control step
+  (the 51 joint angle rates, root excluded; / dt with energy_per_second, the paper's form),
+  κ_dist = 1 − exp(−50 max(0, l − 1)²), l = horizontal root distance (docs/rewards.md#boxing).
 * penalties (binary, each ends the episode, ``terminated``): fall (world.fallen: a non-foot shape
   on the ground) → w_fall to the faller; stuck → w_stuck: the players' roots closer than 0.4 m
   for more than 5 s (both players), or a player's root within rope_margin of the ring's edge for
