@@ -63,6 +63,26 @@ def test_scripted_thrust_hits_only_the_right_slot(fencing_world):
     assert np.all(others == 0.0), peak
 
 
+@pytest.mark.parametrize("fixture, side, offset", [("boxing_world", "l", 0.21), ("fencing_world", "r", -0.21)])
+def test_red_and_blue_strikes_land_alike(fixture, side, offset, request):
+    """World 0's red and world 1's blue throw the same straight arm at each other: the same peak
+    force, each credited to its striker only (the glove/blade–target pairs exist both ways round)."""
+    world = request.getfixturevalue(fixture)
+    q, qd = world.default_joint_state()
+    q[0, 1, 1] += offset  # blue stands in line with red's striking arm
+    q[1, 0, 1] -= offset  # blue faces −x: its same arm is on the other side of the world
+    world.reset(np.ones(world.worlds, bool), q, qd)
+    actions = np.zeros(world.actions.shape, np.float32).reshape(world.worlds, world.players, -1)
+    shoulder = world.layout.action_index(f"{side}shoulder", 1)
+    actions[0, 0, shoulder] = actions[1, 1, shoulder] = -1.57
+    peak = np.zeros((world.worlds, world.players))
+    for _ in range(30):
+        world.step(actions)
+        peak = np.maximum(peak, world.strike_force.numpy().reshape(peak.shape))
+    assert peak[0, 0] > 1.0 and peak[0, 1] == 0.0 and peak[1, 0] == 0.0, peak
+    np.testing.assert_allclose(peak[1, 1], peak[0, 0], rtol=1e-3)
+
+
 def _yaw_transform_state(world, yaw, shift):
     """Move and turn every body of the model about the vertical axis."""
     c, s = np.cos(yaw), np.sin(yaw)
