@@ -11,7 +11,7 @@ from tests.test_transfer import _decoder
 from warpduel.envs.factory import make_competition_env
 from warpduel.errors import WarpduelError
 from warpduel.learn.config import PPOConfig
-from warpduel.learn.pool import PoolConfig
+from warpduel.learn.pool import OpponentPool, PoolConfig
 from warpduel.learn.schedule import TransferSchedule
 from warpduel.learn.selfplay import SelfPlayTrainer
 from warpduel.players import build_player_policy, read_decoder
@@ -46,40 +46,13 @@ def test_worlds_split_and_snapshots_stay_frozen(tmp_path):
     assert m["pool_snapshots"] == 2.0  # three taken (iterations 0, 1, 2), the last two kept
     assert not any(_same(s, before) for s in trainer.pool.snapshots[0])
     assert _same(trainer.pool.snapshots[0][0], after_1)
-    # the snapshot playing now holds one of the kept states and is not trained
-    live = trainer.pool.players[0].state_dict()
-    assert any(_same(live, s) for s in trainer.pool.snapshots[0])
-    assert all(not p.requires_grad for p in trainer.pool.players[0].parameters())
+    # every kept snapshot has its own frozen network, and every pool world plays one of them
+    pool = trainer.pool
+    assert all(_same(net.state_dict(), snap) for net, snap in zip(pool.players[0], pool.snapshots[0], strict=True))
+    assert all(not p.requires_grad for net in pool.players[0] for p in net.parameters())
+    assert all(0 <= int(c) < 2 for choice in pool.choice for c in choice)
     for side in ("red", "blue"):
         assert 0 <= m[f"{side}/vs_pool_win_rate"] + m[f"{side}/vs_pool_loss_rate"] <= 1
-
-    # a newly loaded snapshot starts its expert-weight filter afresh, not from its predecessor's;
-    # the snapshot that keeps playing keeps its own
-    pool = trainer.pool
-    pool.cfg = dataclasses.replace(POOL, every=1000)  # no snapshot due at iteration 2
-    uniform = pool.players[0].initial_state(pool.k, "cpu")
-    carried = torch.softmax(torch.randn_like(uniform), -1)
-    pool.omega[0] = carried.clone()
-    pool.begin(2, policies)  # iteration 2 again: its pick is the one playing
-    assert torch.equal(pool.omega[0], carried)
-    pool.active[0] = -1  # as if another snapshot had been playing
-    pool.begin(2, policies)
-    assert torch.equal(pool.omega[0], uniform) and not torch.equal(carried, uniform)
-    # a new snapshot taken (the list shifts) while the one playing stays drawn: still its own state
-    pool.cfg = dataclasses.replace(POOL, size=3, every=1)
-    playing = {k: v.clone() for k, v in pool.players[0].state_dict().items()}
-    for it in range(3, 40):
-        with torch.no_grad():  # every snapshot its own weights, so a snapshot is known by them
-            next(policies[0].parameters()).add_(1.0)
-        pool.omega[0] = carried.clone()
-        before = pool.active[0]
-        pool.begin(it, policies)
-        if _same(pool.snapshots[0][pool.active[0]], playing):  # the same snapshot plays on
-            assert torch.equal(pool.omega[0], carried), it
-            break
-        playing = {k: v.clone() for k, v in pool.players[0].state_dict().items()}
-    else:
-        raise AssertionError(f"no iteration kept its snapshot (last active {before})")
 
     # results are booked for the learner of each pool world: world 0 is red's, world 1 blue's
     pool = trainer.pool
@@ -91,6 +64,61 @@ def test_worlds_split_and_snapshots_stay_frozen(tmp_path):
     assert (r["red/vs_pool_episodes"], r["red/vs_pool_wins"], r["red/vs_pool_losses"]) == (2, 1, 1)
     assert (r["blue/vs_pool_episodes"], r["blue/vs_pool_wins"], r["blue/vs_pool_losses"]) == (2, 0, 1)
     assert pool.take_results()["red/vs_pool_episodes"] == 0
+
+
+def test_a_pool_world_keeps_its_snapshot_until_its_bout_ends(tmp_path):
+    path, _ = _decoder(tmp_path, "boxing")
+    env = make_competition_env("boxing", 1, device="cpu", seed=0)
+    dec = read_decoder(path)
+    policies = [build_player_policy("boxing", env.obs_dim, env.body_dim, env.action_dim, path, dec, "cpu")
+                for _ in range(2)]
+    E, D, A = 8, env.obs_dim, env.action_dim
+    pool = OpponentPool(PoolConfig(size=3, every=1, fraction=1.0), policies, torch.zeros(E, 2, D), seed=4)
+    assert pool.k == 4  # blue's snapshots play worlds 0-3, red's 4-7
+    for it in range(3):
+        with torch.no_grad():  # every snapshot its own weights
+            for policy in policies:
+                next(policy.parameters()).add_(1.0)
+        pool.begin(it, policies)
+    assert [len(s) for s in pool.snapshots] == [3, 3] and pool.choice[1].tolist() == [0, 0, 0, 0]
+
+    # a world draws when its bout ends, and only then, with a fresh ω̂; the others keep theirs
+    uniform = policies[1].initial_state(1, "cpu")[0]
+    obs, winner = torch.randn(E, 2, D), torch.full((E,), -1)
+    drawn = set()
+    for _ in range(30):
+        pool.obs = [obs[4:, 0], obs[:4, 1]]
+        pool.act(torch.zeros(E, 2, A))
+        pool.record(obs, torch.tensor([True] + [False] * 7), winner)
+        assert pool.choice[1][1:].tolist() == [0, 0, 0] and pool.choice[0].tolist() == [0, 0, 0, 0]
+        assert torch.equal(pool.omega[1][0], uniform) and not torch.equal(pool.omega[1][1], uniform)
+        drawn.add(int(pool.choice[1][0]))
+    assert drawn == {0, 1, 2}
+
+    # each world acts with its own snapshot
+    pool.choice[1] = torch.tensor([0, 1, 2, 0])
+    pool.obs[1] = obs[:4, 1]
+    actions = torch.zeros(E, 2, A)
+    pool.act(actions)
+    for w, s in enumerate([0, 1, 2, 0]):
+        own = pool.players[1][s].act(obs[w : w + 1, 1], pool.omega[1][w : w + 1], deterministic=True).actions[0]
+        torch.testing.assert_close(actions[w, 1], own)
+    assert not torch.allclose(actions[0, 1], actions[1, 1])
+
+    # the oldest snapshot leaves: its worlds draw again (fresh ω̂), the others follow their snapshot
+    carried = torch.softmax(torch.randn(4, pool.omega[1].shape[1]), -1)
+    pool.omega[1] = carried.clone()
+    pool.begin(3, policies)
+    assert pool.choice[1][1:3].tolist() == [0, 1] and torch.equal(pool.omega[1][1:3], carried[1:3])
+    assert all(0 <= int(c) < 3 for c in pool.choice[1][[0, 3]])
+    assert torch.equal(pool.omega[1][0], uniform) and torch.equal(pool.omega[1][3], uniform)
+
+    # a checkpoint from before per-world draws: its one active snapshot plays all of a side's worlds
+    old = {k: v for k, v in pool.state_dict().items() if k not in ("choice", "generator")}
+    old["active"] = [2, 1]
+    pool.load_state_dict(old)
+    assert pool.choice[0].tolist() == [2] * 4 and pool.choice[1].tolist() == [1] * 4
+    assert all(_same(net.state_dict(), snap) for net, snap in zip(pool.players[0], pool.snapshots[0], strict=True))
 
 
 def test_resume_with_a_pool_is_exact(tmp_path):

@@ -10,11 +10,12 @@ worlds are split once (E worlds per rank, k = round(fraction · E / 2), at least
 
 So red learns from every world but [k, 2k) and blue from every world but [0, k) — each seat is an
 ordinary rollout over its own worlds, no per-sample masks. Every ``every`` iterations (from
-iteration 0) each player's policy is copied into its pool, which keeps the last ``size``; each
-iteration draws, per player, the snapshot that plays that iteration (uniformly, from a generator
-seeded by (seed, iteration): nothing to carry across a resume). Snapshots act with their mean
-action and never learn; their expert-weight state ω̂ lives here and is checkpointed, and starts
-afresh when another snapshot is loaded (a drawn snapshot takes over bouts in progress).
+iteration 0) each player's policy is copied into its pool, which keeps the last ``size``. Each pool
+world draws, uniformly, the snapshot it plays when its episode starts and keeps it to the episode's
+end (a bout is against one opponent); the draws come from a generator seeded by the run's seed
+and checkpointed with it. Only a world whose snapshot leaves the pool draws mid-bout. Snapshots
+act with their mean action and never learn; their expert-weight state ω̂ lives here (per world),
+is checkpointed, and starts afresh with every draw.
 """
 
 from __future__ import annotations
@@ -59,11 +60,14 @@ class OpponentPool:
         self.cfg, self.seed, self.device = cfg, int(seed), obs0.device
         self.num_envs = obs0.shape[0]
         self.k = cfg.worlds_per_side(self.num_envs)
+        self._frozen = [copy.deepcopy(p).requires_grad_(False) for p in policies]  # the networks' shape
         self.snapshots: list[list[dict[str, torch.Tensor]]] = [[], []]
-        self.players = [copy.deepcopy(p).requires_grad_(False) for p in policies]
-        self.active = [-1, -1]  # which snapshot each player holds (-1: none loaded yet)
-        self.omega = [p.initial_state(self.k, self.device) for p in self.players]
+        self.players: list[list] = [[], []]  # one frozen network per snapshot, in the snapshots' order
+        # per pool world: the snapshot it plays (-1: none drawn yet) and that snapshot's ω̂
+        self.choice = [torch.full((self.k,), -1, dtype=torch.long, device=self.device) for _ in (0, 1)]
+        self.omega = [p.initial_state(self.k, self.device) for p in self._frozen]
         self.obs = [obs0[self.snapshot_worlds(p), p].clone() for p in (0, 1)]
+        self.generator = torch.Generator().manual_seed(self.seed * 1_000_003 + 17)
         self._results = torch.zeros(2, 3, device=self.device)  # per learner: episodes, wins, losses
 
     # worlds -------------------------------------------------------------------------------------
@@ -77,41 +81,52 @@ class OpponentPool:
         idx = torch.arange(self.num_envs, device=self.device)
         return idx[(idx < skip.start) | (idx >= skip.stop)]
 
+    def _network(self, player: int, state: dict[str, torch.Tensor]):
+        net = copy.deepcopy(self._frozen[player])
+        net.load_state_dict(state)
+        return net
+
+    def _draw(self, player: int, where: torch.Tensor) -> None:
+        """Worlds ``where`` (k,) start playing a snapshot drawn uniformly, with a fresh ω̂."""
+        drawn = torch.randint(len(self.snapshots[player]), (self.k,), generator=self.generator).to(self.device)
+        self.choice[player] = torch.where(where, drawn, self.choice[player])
+        self.omega[player] = self._frozen[player].reset_state(self.omega[player], where)
+
     # per iteration --------------------------------------------------------------------------------
     def begin(self, iteration: int, policies: list) -> None:
         """Snapshot on schedule (called once per iteration, resumed or not) — or now, if a pool is
-        empty (a compact campaign restart keeps no snapshots) — then load this iteration's
-        snapshot of each player."""
+        empty (a compact campaign restart keeps no snapshots); worlds without a snapshot draw one."""
         if iteration % self.cfg.every == 0 or not all(self.snapshots):
-            for p, (pool, policy) in enumerate(zip(self.snapshots, policies)):
-                pool.append({k: v.detach().clone() for k, v in policy.state_dict().items()})
-                dropped = max(0, len(pool) - self.cfg.size)
-                del pool[:dropped]
-                # the list moved: the snapshot playing keeps its place unless it was dropped
-                self.active[p] = self.active[p] - dropped if self.active[p] >= dropped else -1
-        gen = torch.Generator().manual_seed(self.seed * 1_000_003 + iteration)
+            for p, policy in enumerate(policies):
+                state = {k: v.detach().clone() for k, v in policy.state_dict().items()}
+                self.snapshots[p].append(state)
+                self.players[p].append(self._network(p, state))
+                dropped = max(0, len(self.snapshots[p]) - self.cfg.size)
+                del self.snapshots[p][:dropped], self.players[p][:dropped]
+                # the list moved: a world's snapshot keeps playing unless it was dropped (then -1)
+                self.choice[p] = torch.where(self.choice[p] >= dropped, self.choice[p] - dropped, -1)
         for p in (0, 1):
-            pick = int(torch.randint(len(self.snapshots[p]), (1,), generator=gen))
-            if pick != self.active[p]:
-                self.players[p].load_state_dict(self.snapshots[p][pick])
-                self.active[p] = pick
-                # another policy's expert weights: its own filter state starts afresh (uniform)
-                self.omega[p] = self.players[p].initial_state(self.k, self.device)
+            self._draw(p, self.choice[p] < 0)
 
     def act(self, actions: torch.Tensor) -> None:
-        """Write the snapshots' actions into ``actions`` (E, 2, A)."""
+        """Write the snapshots' actions into ``actions`` (E, 2, A): each pool world gets its own
+        snapshot's (every snapshot acts on all k worlds — a handful of small batches, no host sync)."""
         self._omega_hat = []
-        for p, player in enumerate(self.players):
-            out = player.act(self.obs[p], self.omega[p], deterministic=True)
-            actions[self.snapshot_worlds(p), p] = out.actions
-            self._omega_hat.append(out.omega_hat)
+        rows = torch.arange(self.k, device=self.device)
+        for p, players in enumerate(self.players):
+            outs = [player.act(self.obs[p], self.omega[p], deterministic=True) for player in players]
+            acts = torch.stack([o.actions for o in outs])[self.choice[p], rows]
+            actions[self.snapshot_worlds(p), p] = acts
+            self._omega_hat.append(torch.stack([o.omega_hat for o in outs])[self.choice[p], rows])
 
     def record(self, obs: torch.Tensor, done: torch.Tensor, winner: torch.Tensor) -> None:
-        """After an env step: the snapshots' next observations and ω̂, and how the episodes that
-        ended in pool worlds went for their learner (``winner`` (E,): 0 red, 1 blue, else none)."""
-        for p, player in enumerate(self.players):
+        """After an env step: the snapshots' next observations and ω̂ (a world whose episode ended
+        draws its next opponent), and how the episodes that ended in pool worlds went for their
+        learner (``winner`` (E,): 0 red, 1 blue, else none)."""
+        for p in (0, 1):
             w = self.snapshot_worlds(p)
-            self.omega[p] = player.reset_state(self._omega_hat[p], done[w])
+            self.omega[p] = self._omega_hat[p]
+            self._draw(p, done[w])
             self.obs[p] = obs[w, p].clone()
             learner = 1 - p  # the learner of the worlds where p is a snapshot
             d, won = done[w], winner[w].to(torch.long)
@@ -127,16 +142,18 @@ class OpponentPool:
 
     # checkpoints --------------------------------------------------------------------------------
     def state_dict(self) -> dict[str, Any]:
-        return {"snapshots": self.snapshots, "active": list(self.active), "omega": [o.clone() for o in self.omega],
-                "obs": [o.clone() for o in self.obs]}
+        return {"snapshots": self.snapshots, "choice": [c.clone() for c in self.choice],
+                "omega": [o.clone() for o in self.omega], "obs": [o.clone() for o in self.obs],
+                "generator": self.generator.get_state()}
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         d = self.device
         self.snapshots = [[{k: v.to(d) for k, v in s.items()} for s in pool] for pool in state["snapshots"]]
-        self.active = [-1, -1]
+        self.players = [[self._network(p, s) for s in pool] for p, pool in enumerate(self.snapshots)]
         self.omega = [o.to(d).clone() for o in state["omega"]]
         self.obs = [o.to(d).clone() for o in state["obs"]]
-        for p, pick in enumerate(state["active"]):
-            if pick >= 0:
-                self.players[p].load_state_dict(self.snapshots[p][pick])
-                self.active[p] = pick
+        if "choice" in state:
+            self.choice = [c.to(d).clone() for c in state["choice"]]
+            self.generator.set_state(state["generator"])
+        else:  # runs from before per-world draws: one snapshot ("active") played all of a side's worlds
+            self.choice = [torch.full((self.k,), int(a), dtype=torch.long, device=d) for a in state["active"]]
