@@ -49,6 +49,7 @@ def imitation_reward(
     joint_parent: wp.array[wp.int32],  # (joints,) link index of each joint's parent
     ee_links: wp.array[wp.int32],
     links: int,
+    joint_error_norm: float,  # divides the weighted joint errors; 0: their weights' sum (a weighted mean)
     k: wp.array[wp.float32],  # k_pose, k_vel, k_ee, k_root, k_com
     root_w: wp.vec4,
     com_w: wp.vec2,
@@ -71,8 +72,11 @@ def imitation_reward(
         dv = (vec_at(sim_bs, w, oc) - vec_at(sim_bs, w, op)) - (vec_at(ref_bs, w, oc) - vec_at(ref_bs, w, op))
         e_vel += wj * wp.dot(dv, dv)
         w_sum += wj
-    e_pose = e_pose / w_sum
-    e_vel = e_vel / w_sum
+    norm = w_sum
+    if joint_error_norm > 0.0:
+        norm = joint_error_norm
+    e_pose = e_pose / norm
+    e_vel = e_vel / norm
 
     e_ee = float(0.0)
     n_ee = ee_links.shape[0]

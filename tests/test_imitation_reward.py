@@ -2,13 +2,17 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 import warp as wp
 
-from warpduel.envs.imitation_config import ImitationRewardConfig
+from warpduel.envs.imitation_config import (AUTHORS_JOINT_ERROR_NORM, AUTHORS_JOINT_WEIGHTS, ImitationRewardConfig,
+                                             upgrade_saved_reward)
 from warpduel.envs.imitation_reward import ImitationReward, reference_numpy
 from warpduel.kernels.body_state import body_state_dim
+from warpduel.pretrain import PretrainConfig, apply_overrides
 from warpduel.skeleton import boxer
 
 JOINTS = ("lhip", "lknee", "lankle", "lowerback", "upperback", "chest", "lclavicle", "lshoulder", "lelbow",
@@ -69,18 +73,52 @@ def test_each_term_scale():
     assert rew.compute(*arrays).numpy()[0] == pytest.approx(np.exp(-2.5 * 0.01), rel=1e-4)
 
 
-def test_velocity_term_is_joint_relative():
+@pytest.mark.parametrize("cfg, lelbow_share", [
+    (ImitationRewardConfig(), 0.2 / AUTHORS_JOINT_ERROR_NORM),  # the authors' weight and divisor
+    (ImitationRewardConfig(joint_weights=(), joint_error_norm=0.0), 1.0 / len(JOINTS)),  # a plain mean
+])
+def test_velocity_term_is_joint_relative(cfg, lelbow_share):
     """One angular velocity added to every link (a whole-body spin) is no joint velocity error;
-    spinning one forearm against its upper arm is."""
+    spinning one forearm against its upper arm is, in the share its weight and the divisor give."""
     rng = np.random.default_rng(3)
     q, qd, bs = _states(rng, 2, 0.2)
     sim_bs = bs.copy()
     for link in range(len(LINKS)):
         sim_bs[0, 13 * link + 10:13 * link + 13] += (0.7, -0.4, 1.1)
     sim_bs[1, 13 * LINKS.index("lelbow") + 10] += 2.0  # the lelbow joint; no 3-DoF joint has lelbow as parent
-    rew = ImitationReward(ImitationRewardConfig(), JOINTS, LINKS, PARENTS, 2, "cpu")
+    rew = ImitationReward(cfg, JOINTS, LINKS, PARENTS, 2, "cpu")
     arrays = [wp.array(a, dtype=wp.float32, device="cpu") for a in (q, qd, q, qd, sim_bs, bs)]
     rew.compute(*arrays)
     e_vel = rew.terms.numpy()[:, 1]
     assert e_vel[0] == pytest.approx(0.0, abs=1e-5)
-    assert e_vel[1] == pytest.approx(4.0 / len(JOINTS), rel=1e-4)  # only the lelbow joint sees it
+    assert e_vel[1] == pytest.approx(4.0 * lelbow_share, rel=1e-4)  # only the lelbow joint sees it
+
+
+def test_the_authors_weights_cover_every_joint_and_their_errors_are_23_times_milder():
+    assert sorted(dict(AUTHORS_JOINT_WEIGHTS)) == sorted(JOINTS)
+    assert sum(dict(AUTHORS_JOINT_WEIGHTS).values()) + 1.0 == pytest.approx(6.3)  # the root weighs 1
+    rng = np.random.default_rng(4)
+    q, qd, bs = _states(rng, 8, 0.3)
+    ref_q = q.copy()
+    ref_q[:, 7:] += rng.normal(0, 0.1, ref_q[:, 7:].shape).astype(np.float32)
+    arrays = [wp.array(a, dtype=wp.float32, device="cpu") for a in (q, qd, ref_q, qd, bs, bs)]
+    e_pose = {}
+    for name, cfg in (("authors", ImitationRewardConfig()), ("mean", ImitationRewardConfig(joint_error_norm=0.0))):
+        rew = ImitationReward(cfg, JOINTS, LINKS, PARENTS, 8, "cpu")
+        rew.compute(*arrays)
+        e_pose[name] = rew.terms.numpy()[:, 0]
+    sum_w = sum(dict(AUTHORS_JOINT_WEIGHTS).values())
+    np.testing.assert_allclose(e_pose["authors"], e_pose["mean"] * sum_w / AUTHORS_JOINT_ERROR_NORM, rtol=1e-4)
+    assert 20 < AUTHORS_JOINT_ERROR_NORM / sum_w < 25
+
+
+def test_a_run_saved_before_the_divisor_keeps_its_weighted_mean():
+    saved = {k: v for k, v in dataclasses.asdict(ImitationRewardConfig(joint_weights=())).items()
+             if k != "joint_error_norm"}
+    old = upgrade_saved_reward({"imitation": {"reward": saved}})
+    assert old["imitation"]["reward"]["joint_error_norm"] == 0.0
+    cfg = apply_overrides(PretrainConfig(), old, "saved")
+    assert cfg.imitation.reward.joint_error_norm == 0.0 and cfg.imitation.reward.joint_weights == ()
+    # a user's partial table is not a saved run's: the new defaults apply to what it leaves out
+    partial = apply_overrides(PretrainConfig(), {"imitation": {"reward": {"k_pose": 20.0}}}, "user")
+    assert partial.imitation.reward.joint_error_norm == AUTHORS_JOINT_ERROR_NORM

@@ -33,9 +33,9 @@ def test_a_standing_policy_tracks_a_standing_clip(run):
     assert r["survived_window"] == 1.0 and r["episode_length_s"] == pytest.approx(0.5)
     assert r["terminations_per_minute"] == 0.0 and r["seconds_per_termination"] is None
     assert r["reward_mean"] > 0.95 and r["e_pose"] < 1e-3
-    # the training noise (std 0.05 rad on every PD target) alone costs most of the reward
+    # the training noise (std 0.05 rad on every PD target) costs reward through the joint velocities
     noisy = evaluate_tracking(run, worlds=3, seconds=0.5, seed=1, deterministic=False)
-    assert noisy["reward_mean"] < 0.5 and noisy["e_vel"] > 0.5
+    assert noisy["reward_mean"] < r["reward_mean"] - 0.03 and noisy["e_vel"] > 10 * r["e_vel"]
     assert evaluate_tracking(run, worlds=3, seconds=0.5, seed=1) == r  # repeatable
 
 

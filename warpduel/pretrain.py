@@ -18,6 +18,7 @@ from typing import Callable
 
 from warpduel.config import SimConfig, check_seed, read_toml, replace_from_mapping, sport_config
 from warpduel.envs.imitation import ImitationConfig, ImitationEnv
+from warpduel.envs.imitation_config import upgrade_saved_reward
 from warpduel.errors import WarpduelError
 from warpduel.learn.config import PPOConfig, upgrade_run_settings
 from warpduel.learn.rundir import config_to_dict
@@ -64,7 +65,7 @@ def config_from_toml(path: Path, base: PretrainConfig = PretrainConfig()) -> Pre
 
 def apply_overrides(cfg: PretrainConfig, data: dict, where: str) -> PretrainConfig:
     """Nested settings; ``policy`` may still be None (sport default), so it is resolved first."""
-    data = dict(upgrade_run_settings(data, cfg.worlds))  # settings older runs saved
+    data = dict(upgrade_saved_reward(upgrade_run_settings(data, cfg.worlds)))  # settings older runs saved
     policy = data.pop("policy", None)
     cfg = replace_from_mapping(cfg, data, where)
     if policy is not None:

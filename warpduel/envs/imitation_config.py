@@ -8,6 +8,18 @@ from dataclasses import dataclass
 from warpduel.errors import WarpduelError
 
 
+# Won et al. 2020's per-joint weights of e_pose / e_vel (their public code, the character this one
+# follows): the root weighs 1 and the wrists (fixed joints there) 0 in their sum of 6.3 ...
+AUTHORS_JOINT_WEIGHTS: tuple[tuple[str, float], ...] = (
+    ("lhip", 0.5), ("lknee", 0.3), ("lankle", 0.2), ("rhip", 0.5), ("rknee", 0.3), ("rankle", 0.2),
+    ("lowerback", 0.4), ("upperback", 0.4), ("chest", 0.3), ("lowerneck", 0.3), ("upperneck", 0.3),
+    ("lclavicle", 0.3), ("lshoulder", 0.3), ("lelbow", 0.2), ("rclavicle", 0.3), ("rshoulder", 0.3),
+    ("relbow", 0.2))
+# ... and they divide the weighted sum by that 6.3 and by their 19 joints (wrists included), so
+# their k_pose 40 and k_vel 1 act on errors ~23 times smaller than a weighted mean (docs/rewards.md).
+AUTHORS_JOINT_ERROR_NORM = 6.3 * 19
+
+
 @dataclass(frozen=True)
 class ImitationRewardConfig:
     """r = exp(-k_pose e_pose) exp(-k_vel e_vel) exp(-k_ee e_ee) exp(-k_root e_root) exp(-k_com e_com)."""
@@ -27,12 +39,15 @@ class ImitationRewardConfig:
     com_w_vel: float = 0.1
     end_effectors: tuple[str, ...] = ("lwrist", "rwrist", "lankle", "rankle")
     # Per-joint weights of e_pose / e_vel, by joint name; joints not listed weigh 1.
-    joint_weights: tuple[tuple[str, float], ...] = ()
+    joint_weights: tuple[tuple[str, float], ...] = AUTHORS_JOINT_WEIGHTS
+    # e_pose, e_vel = Σ_j w_j x_j² / joint_error_norm; 0 = the weighted mean Σ_j w_j x_j² / Σ_j w_j
+    # (runs saved before this setting existed, with every weight 1)
+    joint_error_norm: float = AUTHORS_JOINT_ERROR_NORM
 
     def validate(self) -> None:
         """Shapes and signs; the names are checked against the character when the reward is built."""
         for name in ("k_pose", "k_vel", "k_ee", "k_root", "k_com", "root_w_pos", "root_w_rot", "root_w_vel",
-                     "root_w_angvel", "com_w_pos", "com_w_vel"):
+                     "root_w_angvel", "com_w_pos", "com_w_vel", "joint_error_norm"):
             if not getattr(self, name) >= 0:
                 raise WarpduelError(f"imitation.reward.{name} must be ≥ 0, got {getattr(self, name)}")
         if not self.end_effectors or not all(isinstance(n, str) for n in self.end_effectors):
@@ -44,3 +59,19 @@ class ImitationRewardConfig:
                     and math.isfinite(item[1]) and item[1] >= 0):
                 raise WarpduelError(f"imitation.reward.joint_weights: {item!r} is not a [joint, weight ≥ 0] pair",
                                     hint='e.g. joint_weights = [["lhip", 2.0], ["rhip", 2.0]]')
+
+
+# the [imitation.reward] fields a run saved before joint_error_norm existed
+_SAVED_BEFORE_THE_NORM = {"k_pose", "k_vel", "k_ee", "k_root", "k_com", "root_w_pos", "root_w_rot", "root_w_vel",
+                          "root_w_angvel", "com_w_pos", "com_w_vel", "end_effectors", "joint_weights"}
+
+
+def upgrade_saved_reward(data: dict) -> dict:
+    """A stage mapping whose ``[imitation.reward]`` is a complete table from before
+    ``joint_error_norm`` (a run's saved config, a checkpoint's or a shipped decoder's) keeps the
+    weighted mean it was trained with: resuming or tracking it must not change its reward."""
+    reward = (data.get("imitation") or {}).get("reward") if isinstance(data.get("imitation"), dict) else None
+    if not isinstance(reward, dict) or "joint_error_norm" in reward or not _SAVED_BEFORE_THE_NORM <= set(reward):
+        return data
+    return {**data, "imitation": {**data["imitation"], "reward": {**reward, "joint_error_norm": 0.0}}}
+

@@ -42,7 +42,7 @@ class ImitationReward:
         wp.launch(imitation_reward, dim=self.reward.shape[0],
                   inputs=[sim_q, sim_qd, ref_q, ref_qd, sim_bs, ref_bs, self.joint_weight, self.joint_child,
                           self.joint_parent, self.ee_links,
-                          self.links, self.k, self.root_w, self.com_w],
+                          self.links, float(self.cfg.joint_error_norm), self.k, self.root_w, self.com_w],
                   outputs=[self.reward, self.terms])
         return self.reward
 
@@ -62,14 +62,15 @@ def reference_numpy(cfg: ImitationRewardConfig, joint_names, link_names, link_pa
     ang_s = sim_q[:, 7:7 + 3 * J].reshape(-1, J, 3)
     ang_r = ref_q[:, 7:7 + 3 * J].reshape(-1, J, 3)
     qs, qr = quat_from_euler(ang_s, "XYZ"), quat_from_euler(ang_r, "XYZ")
-    e_pose = (angle_sq(qs, qr) * wj).sum(1) / wj.sum()
+    norm = cfg.joint_error_norm if cfg.joint_error_norm > 0 else wj.sum()
+    e_pose = (angle_sq(qs, qr) * wj).sum(1) / norm
     child = [list(link_names).index(j) for j in joint_names]
     def omega(bs, link):
         return bs[:, 13 * link + 10:13 * link + 13].astype(np.float64)
 
     dv = np.stack([(omega(sim_bs, c) - omega(sim_bs, link_parents[c])) - (omega(ref_bs, c) - omega(ref_bs, link_parents[c]))
                    for c in child], 1)
-    e_vel = ((dv ** 2).sum(-1) * wj).sum(1) / wj.sum()
+    e_vel = ((dv ** 2).sum(-1) * wj).sum(1) / norm
     ee = [list(link_names).index(n) for n in cfg.end_effectors]
     pe = np.stack([sim_bs[:, 13 * i:13 * i + 3] - ref_bs[:, 13 * i:13 * i + 3] for i in ee], 1)
     e_ee = (pe ** 2).sum(-1).mean(1)
