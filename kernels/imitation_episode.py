@@ -23,6 +23,7 @@ def time_ahead(time: wp.array[wp.float32], lead: float, out: wp.array[wp.float32
 @wp.kernel
 def episode_flags(
     reward: wp.array[wp.float32],
+    terms: wp.array2d[wp.float32],  # (envs, TERMS) the reward's error terms
     body_state: wp.array2d[wp.float32],
     fallen: wp.array[wp.int32],
     clip: wp.array[wp.int32],
@@ -48,6 +49,8 @@ def episode_flags(
     diverged = not wp.isfinite(reward[i]) or is_diverged(body_state, i)
     if diverged:
         reward[i] = 0.0
+        for k in range(terms.shape[1]):  # nor its errors the iteration's metrics
+            terms[i, k] = 0.0
         wp.atomic_add(diverged_count, 0, 1)
     history[i, (n - 1) % window] = reward[i]
     low = False

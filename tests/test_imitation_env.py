@@ -127,6 +127,8 @@ def test_a_diverged_world_is_ended_reset_and_counted():
     _obs, reward, term, trunc, _info = env.step(torch.zeros(3, env.action_dim))
     assert term.tolist() == [False, True, False] and float(reward[1]) == 0.0
     assert np.isfinite(env.world.body_state.numpy()).all()  # world 1 restarted clean
-    assert env.consume_reward_terms()["diverged_worlds"] == 1.0
+    terms = env.consume_reward_terms()
+    assert terms["diverged_worlds"] == 1.0
+    assert all(np.isfinite(v) for v in terms.values()), terms  # the iteration's error metrics too
     env.step(torch.zeros(3, env.action_dim))
     assert env.consume_reward_terms()["diverged_worlds"] == 0.0
