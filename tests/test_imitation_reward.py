@@ -115,10 +115,13 @@ def test_the_authors_weights_cover_every_joint_and_their_errors_are_23_times_mil
 def test_a_run_saved_before_the_divisor_keeps_its_weighted_mean():
     saved = {k: v for k, v in dataclasses.asdict(ImitationRewardConfig(joint_weights=())).items()
              if k != "joint_error_norm"}
-    old = upgrade_saved_reward({"imitation": {"reward": saved}})
-    assert old["imitation"]["reward"]["joint_error_norm"] == 0.0
-    cfg = apply_overrides(PretrainConfig(), old, "saved")
+    assert upgrade_saved_reward({"imitation": {"reward": saved}})["imitation"]["reward"]["joint_error_norm"] == 0.0
+    # what --resume, track and shipped decoders read a saved config with
+    cfg = apply_overrides(PretrainConfig(), {"imitation": {"reward": saved}}, "saved")
     assert cfg.imitation.reward.joint_error_norm == 0.0 and cfg.imitation.reward.joint_weights == ()
+    new = dataclasses.asdict(PretrainConfig().imitation.reward)  # saved with the setting: kept as saved
+    assert apply_overrides(PretrainConfig(), {"imitation": {"reward": new}}, "saved").imitation.reward == \
+        PretrainConfig().imitation.reward
     # a user's partial table is not a saved run's: the new defaults apply to what it leaves out
     partial = apply_overrides(PretrainConfig(), {"imitation": {"reward": {"k_pose": 20.0}}}, "user")
     assert partial.imitation.reward.joint_error_norm == AUTHORS_JOINT_ERROR_NORM

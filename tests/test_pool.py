@@ -122,9 +122,11 @@ def test_a_pool_world_keeps_its_snapshot_until_its_bout_ends(tmp_path):
 
 
 def test_resume_with_a_pool_is_exact(tmp_path):
+    """Size 3: the snapshots the pool worlds play at the resume stay in the pool, so their draws
+    and ω̂ must come back from the checkpoint."""
     path, _ = _decoder(tmp_path, "fencing")
     cfg = TransferConfig(sport="fencing", source=str(path), worlds=4, iterations=3, seed=2, checkpoint_every=1,
-                         schedule=TransferSchedule("e2e"), ppo=PPO_TINY, pool=POOL)
+                         schedule=TransferSchedule("e2e"), ppo=PPO_TINY, pool=dataclasses.replace(POOL, size=3))
     transfer(cfg, tmp_path / "straight")
     transfer(dataclasses.replace(cfg, iterations=2), tmp_path / "resumed")
     transfer(cfg, tmp_path / "resumed", resume=True)

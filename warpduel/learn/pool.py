@@ -13,7 +13,7 @@ ordinary rollout over its own worlds, no per-sample masks. Every ``every`` itera
 iteration 0) each player's policy is copied into its pool, which keeps the last ``size``. Each pool
 world draws, uniformly, the snapshot it plays when its episode starts and keeps it to the episode's
 end (a bout is against one opponent); the draws come from a generator seeded by the run's seed
-and checkpointed with it. Only a world whose snapshot leaves the pool draws mid-bout. Snapshots
+(and rank) and checkpointed with it. Only a world whose snapshot leaves the pool draws mid-bout. Snapshots
 act with their mean action and never learn; their expert-weight state ω̂ lives here (per world),
 is checkpointed, and starts afresh with every draw.
 """
@@ -67,7 +67,8 @@ class OpponentPool:
         self.choice = [torch.full((self.k,), -1, dtype=torch.long, device=self.device) for _ in (0, 1)]
         self.omega = [p.initial_state(self.k, self.device) for p in self._frozen]
         self.obs = [obs0[self.snapshot_worlds(p), p].clone() for p in (0, 1)]
-        self.generator = torch.Generator().manual_seed(self.seed * 1_000_003 + 17)
+        self.generator = torch.Generator(device=self.device)  # on the device: no host sync per step
+        self.generator.manual_seed(self.seed * 1_000_003 + 17)
         self._results = torch.zeros(2, 3, device=self.device)  # per learner: episodes, wins, losses
 
     # worlds -------------------------------------------------------------------------------------
@@ -88,7 +89,7 @@ class OpponentPool:
 
     def _draw(self, player: int, where: torch.Tensor) -> None:
         """Worlds ``where`` (k,) start playing a snapshot drawn uniformly, with a fresh ω̂."""
-        drawn = torch.randint(len(self.snapshots[player]), (self.k,), generator=self.generator).to(self.device)
+        drawn = torch.randint(len(self.snapshots[player]), (self.k,), generator=self.generator, device=self.device)
         self.choice[player] = torch.where(where, drawn, self.choice[player])
         self.omega[player] = self._frozen[player].reset_state(self.omega[player], where)
 
@@ -154,6 +155,6 @@ class OpponentPool:
         self.obs = [o.to(d).clone() for o in state["obs"]]
         if "choice" in state:
             self.choice = [c.to(d).clone() for c in state["choice"]]
-            self.generator.set_state(state["generator"])
+            self.generator.set_state(state["generator"].cpu())
         else:  # runs from before per-world draws: one snapshot ("active") played all of a side's worlds
             self.choice = [torch.full((self.k,), int(a), dtype=torch.long, device=d) for a in state["active"]]

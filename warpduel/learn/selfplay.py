@@ -21,7 +21,7 @@ import torch
 
 from warpduel.learn.checkpoint import load_checkpoint, save_checkpoint
 from warpduel.learn.config import PPOConfig
-from warpduel.learn.distributed import Communicator
+from warpduel.learn.distributed import Communicator, rank_seed
 from warpduel.learn.pool import OpponentPool, PoolConfig
 from warpduel.learn.ppo import Trainer, phase_timer
 from warpduel.learn.schedule import TransferSchedule
@@ -66,7 +66,8 @@ class SelfPlayTrainer:
         self.policies = policies
         self.shared = len(policies) == 1
         obs0 = env.reset()
-        self.pool = OpponentPool(pool, policies, obs0, seed=seed) if pool.enabled else None
+        # each rank draws its own opponents for its worlds
+        self.pool = OpponentPool(pool, policies, obs0, seed=rank_seed(seed, self.comm.rank)) if pool.enabled else None
         if self.shared:
             self.seats = [_SeatView(env, obs0, None)]
         else:
