@@ -25,12 +25,17 @@ def _same(a: dict, b: dict) -> bool:
     return a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
 
 
-def test_worlds_split_and_snapshots_stay_frozen(tmp_path):
+def _boxing_players(tmp_path, worlds: int):
+    """A boxing env of ``worlds`` worlds and two fresh players on a tiny decoder."""
     path, _ = _decoder(tmp_path, "boxing")
-    env = make_competition_env("boxing", 4, device="cpu", seed=0)
+    env = make_competition_env("boxing", worlds, device="cpu", seed=0)
     dec = read_decoder(path)
-    policies = [build_player_policy("boxing", env.obs_dim, env.body_dim, env.action_dim, path, dec, "cpu")
-                for _ in range(2)]
+    return env, [build_player_policy("boxing", env.obs_dim, env.body_dim, env.action_dim, path, dec, "cpu")
+                 for _ in range(2)]
+
+
+def test_worlds_split_and_snapshots_stay_frozen(tmp_path):
+    env, policies = _boxing_players(tmp_path, 4)
     trainer = SelfPlayTrainer(env, policies, PPO_TINY, TransferSchedule("e2e"), seed=3, pool=POOL)
     # k = 1: world 0 red vs blue's snapshot, world 1 blue vs red's snapshot, worlds 2-3 both learn
     assert trainer.seats[0].worlds.tolist() == [0, 2, 3] and trainer.seats[1].worlds.tolist() == [1, 2, 3]
@@ -67,11 +72,7 @@ def test_worlds_split_and_snapshots_stay_frozen(tmp_path):
 
 
 def test_a_pool_world_keeps_its_snapshot_until_its_bout_ends(tmp_path):
-    path, _ = _decoder(tmp_path, "boxing")
-    env = make_competition_env("boxing", 1, device="cpu", seed=0)
-    dec = read_decoder(path)
-    policies = [build_player_policy("boxing", env.obs_dim, env.body_dim, env.action_dim, path, dec, "cpu")
-                for _ in range(2)]
+    env, policies = _boxing_players(tmp_path, 1)
     E, D, A = 8, env.obs_dim, env.action_dim
     pool = OpponentPool(PoolConfig(size=3, every=1, fraction=1.0), policies, torch.zeros(E, 2, D), seed=4)
     assert pool.k == 4  # blue's snapshots play worlds 0-3, red's 4-7
