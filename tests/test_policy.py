@@ -111,6 +111,21 @@ def test_gradient_flows_to_encoder_decoder_and_critic_not_stored_state():
         assert all(q.grad is not None and q.grad.abs().sum() > 0 for q in m.parameters())
 
 
+def test_rescaled_value_is_unchanged_and_older_files_load_unscaled():
+    p = make()
+    obs = torch.randn(9, OBS)
+    before = p.value(obs)
+    p.rescale_value(torch.tensor(40.0), torch.tensor(25.0))
+    p.rescale_value(torch.tensor(-3.0), torch.tensor(0.5))
+    torch.testing.assert_close(p.value(obs), before, rtol=1e-5, atol=1e-5)
+    assert (float(p.value_loc), float(p.value_scale)) == (-3.0, 0.5)
+    # a policy saved before the scale existed computed the raw critic: it loads as the identity
+    old = {k: v for k, v in make().state_dict().items() if k not in ("value_loc", "value_scale")}
+    p.load_state_dict(old)
+    assert (float(p.value_loc), float(p.value_scale)) == (0.0, 1.0)
+    torch.testing.assert_close(p.value(obs), p.critic(p.obs_norm(obs)).squeeze(-1))
+
+
 def test_decoder_round_trip_into_a_bigger_task_encoder(tmp_path):
     src = make(seed=1)
     src.obs_norm.update(Moments.of_batch(torch.randn(500, OBS) * 3 + 1))

@@ -53,7 +53,8 @@ def test_worlds_split_and_snapshots_stay_frozen(tmp_path):
     assert _same(trainer.pool.snapshots[0][0], after_1)
     # every kept snapshot has its own frozen network, and every pool world plays one of them
     pool = trainer.pool
-    assert all(_same(net.state_dict(), snap) for net, snap in zip(pool.players[0], pool.snapshots[0], strict=True))
+    a, b = (list(net.parameters()) for net in pool.players[0])  # two networks, not views of one
+    assert not {p.data_ptr() for p in a} & {p.data_ptr() for p in b} and not _same(*pool.snapshots[0])
     assert all(not p.requires_grad for net in pool.players[0] for p in net.parameters())
     assert all(0 <= int(c) < 2 for choice in pool.choice for c in choice)
     for side in ("red", "blue"):
@@ -117,9 +118,13 @@ def test_a_pool_world_keeps_its_snapshot_until_its_bout_ends(tmp_path):
     # a checkpoint from before per-world draws: its one active snapshot plays all of a side's worlds
     old = {k: v for k, v in pool.state_dict().items() if k not in ("choice", "generator")}
     old["active"] = [2, 1]
-    pool.load_state_dict(old)
+    saved = [[{k: v.clone() for k, v in snap.items()} for snap in side] for side in old["snapshots"]]
+    for net in pool.players[0]:  # the saved weights, not the live networks, must come back
+        with torch.no_grad():
+            next(net.parameters()).add_(1.0)
+    pool.load_state_dict(old | {"snapshots": saved})
     assert pool.choice[0].tolist() == [2] * 4 and pool.choice[1].tolist() == [1] * 4
-    assert all(_same(net.state_dict(), snap) for net, snap in zip(pool.players[0], pool.snapshots[0], strict=True))
+    assert all(_same(net.state_dict(), snap) for net, snap in zip(pool.players[0], saved[0], strict=True))
 
 
 def test_resume_with_a_pool_is_exact(tmp_path):

@@ -292,6 +292,43 @@ def test_large_returns_do_not_starve_the_policy_gradient():
         torch.testing.assert_close(actors[1][n], actors[0][n], rtol=1e-3, atol=1e-5)
 
 
+@pytest.mark.parametrize("value_norm", [True, False])
+def test_value_norm_makes_the_critic_blind_to_the_reward_scale(value_norm):
+    """Rewards ×10⁴ (and a critic that already predicted ×10⁴): with ppo.value_norm the update
+    is the same in the critic's own units, so every value stays ×10⁴; without it the critic's
+    step is Adam-sized in newtons and cannot follow."""
+    cfg = dataclasses.replace(TOY_PPO, epochs=2, steps_per_env=20, value_norm=value_norm)
+    tr = toy_trainer(num_envs=16, ppo=cfg)
+    tr.collector.collect(tr.buffer)
+    obs = tr.buffer.flat(tr.buffer.obs)
+    values = []
+    for k in (1.0, 1e4):
+        pol = Policy(tr.env.obs_dim, TOY_POLICY)
+        pol.load_state_dict(tr.policy.state_dict())
+        with torch.no_grad():
+            pol.critic[-1].weight.mul_(k)
+            pol.critic[-1].bias.mul_(k)
+        buf = RolloutBuffer.cat([tr.buffer])
+        for name in ("rewards", "values", "final_values", "last_values"):
+            setattr(buf, name, getattr(buf, name) * k)
+        m = PPO(pol, cfg, seed=1).update(buf)
+        with torch.no_grad():
+            values.append(pol.value(obs) / k)
+        assert ("value_scale" in m) == value_norm
+    moved = not torch.allclose(values[0], tr.policy.value(obs).detach(), rtol=1e-3, atol=1e-3)
+    same = torch.allclose(values[1], values[0], rtol=1e-3, atol=1e-4)
+    assert moved and same == value_norm
+
+
+def test_runs_saved_before_value_norm_keep_the_raw_critic():
+    saved = {k: v for k, v in PPOConfig().to_dict().items() if k not in ("value_norm", "value_norm_rate", "value_clip")}
+    assert PPOConfig.from_dict(saved).value_norm is False
+    assert PPOConfig.from_dict({**saved, "value_norm": True}).value_norm is True  # e.g. --set on resume
+    assert PPOConfig.from_dict({"lr": 5e-5, "epochs": 5}).value_norm is True  # a recipe file: the default
+    with pytest.raises(WarpduelError, match="value_norm_rate"):
+        PPOConfig(value_norm_rate=0.0).validate()
+
+
 def test_a_diverged_update_stops_before_anything_is_saved(tmp_path):
     """ppo.lr=inf is refused up front; weights that turn non-finite mid-run stop training with
     one error, and the checkpoint on disk stays the last good one."""

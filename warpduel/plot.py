@@ -16,6 +16,8 @@ PANELS = (
     ("reward terms", ("e_pose", "e_vel", "e_ee", "e_root", "e_com")),
     ("losses", ("policy_loss", "value_loss", "red/policy_loss", "blue/policy_loss", "red/value_loss",
                 "blue/value_loss")),
+    ("critic: explained variance of the returns", ("explained_variance", "red/explained_variance",
+                                                   "blue/explained_variance", "shared/explained_variance")),
     ("KL and learning rate", ("approx_kl", "lr", "red/approx_kl", "blue/approx_kl", "red/lr", "blue/lr")),
     ("damage dealt per bout", ("damage_dealt_p0", "damage_dealt_p1")),
     ("touches per bout", ("touches_p0", "touches_p1")),

@@ -190,6 +190,12 @@ class EvalOutput(NamedTuple):
 _LOG_SQRT_2PI = 0.5 * math.log(2.0 * math.pi)
 
 
+def _value_scale_of_older_files(module, state_dict, prefix, *args) -> None:
+    """Policies saved before the critic's output was scaled: the identity (what they computed)."""
+    for name, value in (("value_loc", 0.0), ("value_scale", 1.0)):
+        state_dict.setdefault(prefix + name, torch.tensor(value))
+
+
 class Policy(nn.Module):
     """Task encoder, motor decoder, critic and observation normaliser in one module.
 
@@ -209,6 +215,11 @@ class Policy(nn.Module):
         self.encoder = mlp([obs_dim, *cfg.encoder_hidden, cfg.num_experts], out_gain=0.01)
         self.decoder = MotorDecoder(cfg.body_dim, cfg.action_dim, cfg.num_experts, cfg.expert_hidden)
         self.critic = mlp([obs_dim, *cfg.value_hidden, 1], out_gain=1.0)
+        # V = value_scale · critic(obs) + value_loc: the critic fits returns scaled to about unit
+        # size (ppo.value_norm; boxing's returns are in newtons); identity until the first update
+        self.register_buffer("value_loc", torch.zeros(()))
+        self.register_buffer("value_scale", torch.ones(()))
+        self.register_load_state_dict_pre_hook(_value_scale_of_older_files)
         log_std = torch.full((cfg.action_dim,), math.log(cfg.action_std))
         self.log_std = nn.Parameter(log_std, requires_grad=cfg.learn_std)
 
@@ -236,7 +247,18 @@ class Policy(nn.Module):
         return mean, omega_hat
 
     def _value_n(self, obs_n: torch.Tensor) -> torch.Tensor:
-        return self.critic(obs_n).squeeze(-1)
+        return self.critic(obs_n).squeeze(-1) * self.value_scale + self.value_loc
+
+    @torch.no_grad()
+    def rescale_value(self, loc: torch.Tensor, scale: torch.Tensor) -> None:
+        """New return statistics for the critic's output, keeping every V(obs) as it was (PopArt,
+        van Hasselt et al. 2016): the output layer absorbs the change of location and scale."""
+        out = self.critic[-1]
+        old_loc, old_scale = self.value_loc.clone(), self.value_scale.clone()
+        out.weight.mul_(old_scale / scale)
+        out.bias.mul_(old_scale).add_(old_loc - loc).div_(scale)
+        self.value_loc.copy_(loc)
+        self.value_scale.copy_(scale)
 
     def _log_prob(self, actions: torch.Tensor, mean: torch.Tensor) -> torch.Tensor:
         z = (actions - mean) * torch.exp(-self.log_std)

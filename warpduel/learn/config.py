@@ -34,6 +34,11 @@ class PPOConfig:
     entropy_coef: float = 0.0  # constant std ⇒ entropy is constant; matters only with learn_std
     max_grad_norm: float | None = 1.0
     normalize_advantages: bool = True  # over the whole (all-ranks) batch, not per minibatch
+    # The critic fits returns scaled by their running mean and std (PopArt: V stays continuous when
+    # the statistics move); boxing's returns are in newtons (docs/training.md#value-normalisation).
+    # Runs saved before this setting existed keep it off.
+    value_norm: bool = True
+    value_norm_rate: float = 0.1  # weight of each iteration's returns in the running statistics
     adam_eps: float = 1e-5
     # KL-adaptive learning rate (rsl_rl rule): lr /= factor when KL > 2·target, ×= when < target/2.
     adaptive_lr: bool = False
@@ -61,6 +66,8 @@ class PPOConfig:
             raise WarpduelError("ppo.clip and ppo.lr must be positive")
         if self.epochs < 1 or self.minibatch_size < 1 or self.steps_per_env < 1:
             raise WarpduelError("ppo.epochs, ppo.minibatch_size and ppo.steps_per_env must be ≥ 1")
+        if not 0.0 < self.value_norm_rate <= 1.0:
+            raise WarpduelError(f"ppo.value_norm_rate must be in (0, 1], got {self.value_norm_rate}")
         for name in ("value_clip", "max_grad_norm"):
             v = getattr(self, name)
             if v is not None and not v > 0:
@@ -79,13 +86,22 @@ class PPOConfig:
         return PPOConfig(**d)
 
 
+# [ppo] fields every run has saved since the first: a table with all of them is a saved run's
+_SAVED_BY_EVERY_RUN = {"gamma", "lam", "clip", "lr", "epochs", "minibatch_size", "value_coef", "entropy_coef",
+                       "normalize_advantages"}
+
+
 def upgrade_ppo_settings(ppo: dict[str, Any], worlds: int | None) -> dict[str, Any]:
-    """``[ppo]`` settings as written before the rollout length per world was the knob (run
-    configs and checkpoints of older runs, older TOML files): ``samples_per_iter`` becomes
+    """``[ppo]`` settings as older runs saved them. A saved run's table (all the fields every run
+    saves) without ``value_norm`` keeps the raw critic it was trained with. Tables written before the
+    rollout length per world was the knob (run configs and checkpoints of older runs, older TOML
+    files): ``samples_per_iter`` becomes
     ``steps_per_env`` = samples_per_iter // worlds (what those runs collected per world on one
     process; a DD-PPO run of W ranks had collected W times fewer, and resumes with its per-rank
     worlds' rollout W times longer — every run of that time was single-process), and the never-read ``horizon`` is dropped (the env's ``imitation.horizon`` is the
     episode limit). Anything else is left for the usual unknown-key check."""
+    if "value_norm" not in ppo and _SAVED_BY_EVERY_RUN <= set(ppo):
+        ppo = {**ppo, "value_norm": False}
     if "samples_per_iter" not in ppo and "horizon" not in ppo:
         return ppo
     out = {k: v for k, v in ppo.items() if k not in ("samples_per_iter", "horizon")}

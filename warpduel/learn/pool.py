@@ -61,15 +61,20 @@ class OpponentPool:
         self.num_envs = obs0.shape[0]
         self.k = cfg.worlds_per_side(self.num_envs)
         self._frozen = [copy.deepcopy(p).requires_grad_(False) for p in policies]  # the networks' shape
-        self.snapshots: list[list[dict[str, torch.Tensor]]] = [[], []]
-        self.players: list[list] = [[], []]  # one frozen network per snapshot, in the snapshots' order
+        self.players: list[list] = [[], []]  # one frozen network per snapshot, oldest first
         # per pool world: the snapshot it plays (-1: none drawn yet) and that snapshot's ω̂
         self.choice = [torch.full((self.k,), -1, dtype=torch.long, device=self.device) for _ in (0, 1)]
         self.omega = [p.initial_state(self.k, self.device) for p in self._frozen]
         self.obs = [obs0[self.snapshot_worlds(p), p].clone() for p in (0, 1)]
+        self._rows = torch.arange(self.k, device=self.device)
         self.generator = torch.Generator(device=self.device)  # on the device: no host sync per step
         self.generator.manual_seed(self.seed * 1_000_003 + 17)
         self._results = torch.zeros(2, 3, device=self.device)  # per learner: episodes, wins, losses
+
+    @property
+    def snapshots(self) -> list[list[dict[str, torch.Tensor]]]:
+        """Each player's kept snapshots' weights, oldest first (the frozen networks hold them)."""
+        return [[net.state_dict() for net in players] for players in self.players]
 
     # worlds -------------------------------------------------------------------------------------
     def snapshot_worlds(self, player: int) -> slice:
@@ -83,13 +88,13 @@ class OpponentPool:
         return idx[(idx < skip.start) | (idx >= skip.stop)]
 
     def _network(self, player: int, state: dict[str, torch.Tensor]):
-        net = copy.deepcopy(self._frozen[player])
+        net = copy.deepcopy(self._frozen[player])  # a copy of its own: the snapshot must not follow the learner
         net.load_state_dict(state)
         return net
 
     def _draw(self, player: int, where: torch.Tensor) -> None:
         """Worlds ``where`` (k,) start playing a snapshot drawn uniformly, with a fresh ω̂."""
-        drawn = torch.randint(len(self.snapshots[player]), (self.k,), generator=self.generator, device=self.device)
+        drawn = torch.randint(len(self.players[player]), (self.k,), generator=self.generator, device=self.device)
         self.choice[player] = torch.where(where, drawn, self.choice[player])
         self.omega[player] = self._frozen[player].reset_state(self.omega[player], where)
 
@@ -97,13 +102,11 @@ class OpponentPool:
     def begin(self, iteration: int, policies: list) -> None:
         """Snapshot on schedule (called once per iteration, resumed or not) — or now, if a pool is
         empty (a compact campaign restart keeps no snapshots); worlds without a snapshot draw one."""
-        if iteration % self.cfg.every == 0 or not all(self.snapshots):
+        if iteration % self.cfg.every == 0 or not all(self.players):
             for p, policy in enumerate(policies):
-                state = {k: v.detach().clone() for k, v in policy.state_dict().items()}
-                self.snapshots[p].append(state)
-                self.players[p].append(self._network(p, state))
-                dropped = max(0, len(self.snapshots[p]) - self.cfg.size)
-                del self.snapshots[p][:dropped], self.players[p][:dropped]
+                self.players[p].append(self._network(p, policy.state_dict()))
+                dropped = max(0, len(self.players[p]) - self.cfg.size)
+                del self.players[p][:dropped]
                 # the list moved: a world's snapshot keeps playing unless it was dropped (then -1)
                 self.choice[p] = torch.where(self.choice[p] >= dropped, self.choice[p] - dropped, -1)
         for p in (0, 1):
@@ -113,7 +116,7 @@ class OpponentPool:
         """Write the snapshots' actions into ``actions`` (E, 2, A): each pool world gets its own
         snapshot's (every snapshot acts on all k worlds — a handful of small batches, no host sync)."""
         self._omega_hat = []
-        rows = torch.arange(self.k, device=self.device)
+        rows = self._rows
         for p, players in enumerate(self.players):
             outs = [player.act(self.obs[p], self.omega[p], deterministic=True) for player in players]
             acts = torch.stack([o.actions for o in outs])[self.choice[p], rows]
@@ -149,8 +152,8 @@ class OpponentPool:
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         d = self.device
-        self.snapshots = [[{k: v.to(d) for k, v in s.items()} for s in pool] for pool in state["snapshots"]]
-        self.players = [[self._network(p, s) for s in pool] for p, pool in enumerate(self.snapshots)]
+        self.players = [[self._network(p, {k: v.to(d) for k, v in s.items()}) for s in pool]
+                        for p, pool in enumerate(state["snapshots"])]
         self.omega = [o.to(d).clone() for o in state["omega"]]
         self.obs = [o.to(d).clone() for o in state["obs"]]
         if "choice" in state:

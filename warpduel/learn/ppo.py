@@ -159,6 +159,8 @@ class PPO:
         if cfg.normalize_advantages:
             mean, var = comm.batch_mean_var(adv)
             adv = (adv - mean) / torch.sqrt(var + 1e-8)
+        if cfg.value_norm:
+            self._track_returns(ret)
         data = {
             "obs": buf.flat(buf.obs),
             "omega_prev": buf.flat(buf.omega_prev),
@@ -208,7 +210,22 @@ class PPO:
         local = dict(zip(("policy_loss", "value_loss", "entropy", "approx_kl", "clip_frac", "grad_norm"), m))
         metrics = comm.reduce_metrics(local)
         metrics.update(lr=self.lr, explained_variance=explained, minibatch_steps=float(n_steps))
+        if cfg.value_norm:
+            metrics.update(value_loc=float(policy.value_loc), value_scale=float(policy.value_scale))
         return metrics
+
+    def _track_returns(self, ret: torch.Tensor) -> None:
+        """Move the critic's output statistics towards this batch's returns (all ranks): the
+        first update takes the batch's, later ones an exponential average at ppo.value_norm_rate."""
+        policy, rate = self.policy, self.cfg.value_norm_rate
+        mean, var = self.comm.batch_mean_var(ret)
+        fresh = (policy.value_loc == 0) & (policy.value_scale == 1)  # never scaled: no history to keep
+        r = torch.where(fresh, torch.ones_like(mean), torch.full_like(mean, rate))
+        old_sq = policy.value_scale**2 + policy.value_loc**2
+        loc = (1 - r) * policy.value_loc + r * mean
+        sq = (1 - r) * old_sq + r * (var + mean**2)
+        scale = torch.sqrt(torch.clamp(sq - loc**2, min=1e-4))
+        policy.rescale_value(loc.to(policy.value_loc), scale.to(policy.value_scale))
 
     def _step(self, mb: dict[str, torch.Tensor], old_log_std: torch.Tensor, sums: torch.Tensor,
               params: list[torch.Tensor], groups: tuple[list[torch.Tensor], list[torch.Tensor]]) -> None:
@@ -220,11 +237,13 @@ class PPO:
         ratio = torch.exp(log_ratio)
         surr = torch.minimum(ratio * mb["adv"], torch.clamp(ratio, 1 - cfg.clip, 1 + cfg.clip) * mb["adv"])
         policy_loss = -surr.mean()
+        # in the critic's own units: returns / value_scale (1 without ppo.value_norm)
+        scale = policy.value_scale
         if cfg.value_clip is not None:
-            v_clip = mb["values"] + torch.clamp(out.value - mb["values"], -cfg.value_clip, cfg.value_clip)
-            value_loss = torch.maximum((out.value - mb["ret"]) ** 2, (v_clip - mb["ret"]) ** 2).mean()
+            v_clip = mb["values"] + torch.clamp(out.value - mb["values"], -cfg.value_clip * scale, cfg.value_clip * scale)
+            value_loss = torch.maximum((out.value - mb["ret"]) ** 2, (v_clip - mb["ret"]) ** 2).mean() / scale**2
         else:
-            value_loss = ((out.value - mb["ret"]) ** 2).mean()
+            value_loss = ((out.value - mb["ret"]) ** 2).mean() / scale**2
         entropy = out.entropy.mean()
         loss = policy_loss + cfg.value_coef * value_loss - cfg.entropy_coef * entropy
 
