@@ -35,6 +35,11 @@ def test_pack_keeps_the_learner_and_resume_goes_on_from_it(run, clip_file, tmp_p
         assert torch.equal(fp32["state"]["policy"][k], v)
         if v.is_floating_point():
             assert torch.allclose(small["state"]["policy"][k].to(v.dtype), v, rtol=1e-3, atol=1e-4), k
+    # statistics stay exact: the normaliser's and the critic's output scale (a float16 loc of ~1e3
+    # would be off by a sizeable share of the scale)
+    kept = [k for k in small["state"]["policy"] if k.startswith(("obs_norm.", "value_"))]
+    assert {"value_loc", "value_scale"} <= set(kept)
+    assert all(torch.equal(small["state"]["policy"][k], full["state"]["policy"][k]) for k in kept)
 
     seen = {}
     result = pretrain(_cfg(clip_file, 5), tmp_path / "store", resume=True,

@@ -320,11 +320,31 @@ def test_value_norm_makes_the_critic_blind_to_the_reward_scale(value_norm):
     assert moved and same == value_norm
 
 
+def test_value_statistics_follow_the_returns_at_the_set_rate():
+    cfg = dataclasses.replace(TOY_PPO, epochs=1, steps_per_env=20, value_norm_rate=0.25)
+    tr = toy_trainer(num_envs=16, ppo=cfg)
+    tr.collector.collect(tr.buffer)
+    pol, stats = tr.policy, []
+    ppo = PPO(pol, cfg, seed=1)
+    for k in (1.0, 3.0):
+        buf = RolloutBuffer.cat([tr.buffer])
+        buf.rewards = buf.rewards * k + 5.0 * (k - 1)
+        _, ret = compute_gae(buf.rewards, buf.values, buf.terminated, buf.truncated, buf.final_values,
+                             buf.last_values, cfg.gamma, cfg.lam)
+        ppo.update(buf)
+        stats.append((ret.mean(), ret.var(unbiased=False), pol.value_loc.clone(), pol.value_scale.clone()))
+    (m1, v1, loc1, s1), (m2, v2, loc2, s2) = stats
+    torch.testing.assert_close((loc1, s1**2), (m1, v1))  # the first update takes the batch's
+    loc = 0.75 * m1 + 0.25 * m2
+    torch.testing.assert_close((loc2, s2**2), (loc, 0.75 * (v1 + m1**2) + 0.25 * (v2 + m2**2) - loc**2))
+
+
 def test_runs_saved_before_value_norm_keep_the_raw_critic():
     saved = {k: v for k, v in PPOConfig().to_dict().items() if k not in ("value_norm", "value_norm_rate", "value_clip")}
     assert PPOConfig.from_dict(saved).value_norm is False
     assert PPOConfig.from_dict({**saved, "value_norm": True}).value_norm is True  # e.g. --set on resume
     assert PPOConfig.from_dict({"lr": 5e-5, "epochs": 5}).value_norm is True  # a recipe file: the default
+    assert PPOConfig.from_dict({**saved, "value_norm_rate": 0.05}).value_norm is True  # a new key: a new table
     with pytest.raises(WarpduelError, match="value_norm_rate"):
         PPOConfig(value_norm_rate=0.0).validate()
 

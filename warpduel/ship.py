@@ -19,7 +19,7 @@ import torch
 from warpduel.errors import WarpduelError
 from warpduel.learn.checkpoint import atomic_torch_save
 
-_KEEP_FP32 = ("obs_norm.", "log_std")
+_KEEP_FP32 = ("obs_norm.", "log_std", "value_loc", "value_scale")
 
 
 def _half(state: dict, keep=_KEEP_FP32) -> dict:

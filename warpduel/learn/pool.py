@@ -146,6 +146,7 @@ class OpponentPool:
 
     # checkpoints --------------------------------------------------------------------------------
     def state_dict(self) -> dict[str, Any]:
+        # the snapshots are views of the frozen networks' weights, which nothing changes in place
         return {"snapshots": self.snapshots, "choice": [c.clone() for c in self.choice],
                 "omega": [o.clone() for o in self.omega], "obs": [o.clone() for o in self.obs],
                 "generator": self.generator.get_state()}
