@@ -1,20 +1,22 @@
 """Multiplicative imitation reward (docs/rewards.md#imitation), one thread per world, player 0.
 
-Terms (weighted means over the 3-DoF joints, end effectors in the facing frame):
-    e_pose = Σ_j w_j θ_j² / Σ_j w_j   θ_j = angle of q_sim,j⁻¹ q_ref,j, q = Rx·Ry·Rz of the joint angles
-    e_vel  = Σ_j w_j |ω_sim,j − ω_ref,j|² / Σ_j w_j   ω_j = joint j's angular velocity, its child
+Terms (weighted sums over the 3-DoF joints divided by n = joint_error_norm, or by Σ_j w_j when it
+is 0; end effectors in the facing frame):
+    e_pose = Σ_j w_j θ_j² / n   θ_j = angle of q_sim,j⁻¹ q_ref,j, q = Rx·Ry·Rz of the joint angles
+    e_vel  = Σ_j w_j |ω_sim,j − ω_ref,j|² / n   ω_j = joint j's angular velocity, its child
              link's minus its parent link's (facing frame). Not joint-angle rates: those blow up
              near the XYZ gimbal (a jab's shoulder at −90° about Y), where link angular
              velocities stay well defined. Relative, so one whole-body spin counts once (e_root),
              not once per joint.
-    e_ee   = mean_e |p_sim,e − p_ref,e|²
+    e_ee   = mean_e |p_sim,e − p_ref,e|²   p_e = link e's origin + its rotation · ee_offset_e (its
+             centre of mass with imitation.reward.ee_at_com, else zero: the wrist / ankle joint)
     e_root = w_p Δp² + w_θ Δθ² + w_v Δv² + w_ω Δω²   (root joint coordinates and velocities)
     e_com  = w_p Δp² + w_v Δv²                         (centre of mass, facing frame)
 """
 
 import warp as wp
 
-from warpduel.kernels.body_state import COM_VEL, LINK_ANGVEL, PER_LINK
+from warpduel.kernels.body_state import COM_VEL, LINK_ANGVEL, LINK_QUAT, PER_LINK
 from warpduel.kernels.common import FREE_Q, ROOT_ANGVEL, ROOT_QUAT, quat_at, vec_at
 
 TERMS = 5  # e_pose, e_vel, e_ee, e_root, e_com
@@ -48,6 +50,7 @@ def imitation_reward(
     joint_child: wp.array[wp.int32],  # (joints,) link index of each joint's child
     joint_parent: wp.array[wp.int32],  # (joints,) link index of each joint's parent
     ee_links: wp.array[wp.int32],
+    ee_offset: wp.array[wp.vec3],  # (end effectors,) the measured point in the link's frame
     links: int,
     joint_error_norm: float,  # divides the weighted joint errors; 0: their weights' sum (a weighted mean)
     k: wp.array[wp.float32],  # k_pose, k_vel, k_ee, k_root, k_com
@@ -82,7 +85,9 @@ def imitation_reward(
     n_ee = ee_links.shape[0]
     for i in range(n_ee):
         o = ee_links[i] * PER_LINK
-        d = vec_at(sim_bs, w, o) - vec_at(ref_bs, w, o)
+        off = ee_offset[i]
+        d = (vec_at(sim_bs, w, o) + wp.quat_rotate(quat_at(sim_bs, w, o + LINK_QUAT), off)) \
+            - (vec_at(ref_bs, w, o) + wp.quat_rotate(quat_at(ref_bs, w, o + LINK_QUAT), off))
         e_ee += wp.dot(d, d)
     e_ee = e_ee / float(n_ee)
 

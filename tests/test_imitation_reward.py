@@ -22,6 +22,7 @@ LINKS = ("root", "lhip", "lknee", "lankle", "lowerback", "upperback", "chest", "
          "rknee", "rankle")
 _PARENT_NAME = {link.name: link.parent for link in boxer().links}
 PARENTS = tuple(-1 if _PARENT_NAME[n] is None else LINKS.index(_PARENT_NAME[n]) for n in LINKS)
+COMS = np.random.default_rng(9).normal(0, 0.05, (len(LINKS), 3))  # each link's centre of mass, link frame
 
 
 def _states(rng, n, scale):
@@ -30,12 +31,19 @@ def _states(rng, n, scale):
     q[:, 3:7] = root / np.linalg.norm(root, axis=1, keepdims=True)
     qd = rng.normal(0, scale, (n, 57)).astype(np.float32)
     bs = rng.normal(0, scale, (n, body_state_dim(20))).astype(np.float32)
-    return q, qd, bs
+    return q, qd, _unit_link_quats(bs)
 
 
-@pytest.mark.parametrize("weights", [(), (("lshoulder", 3.0), ("rknee", 0.5))])
-def test_kernel_matches_numpy(weights):
-    cfg = ImitationRewardConfig(joint_weights=weights)
+def _unit_link_quats(bs):
+    for link in range(20):
+        quat = bs[:, 13 * link + 3:13 * link + 7]
+        quat /= np.linalg.norm(quat, axis=1, keepdims=True)
+    return bs
+
+
+@pytest.mark.parametrize("weights, at_com", [((), True), ((("lshoulder", 3.0), ("rknee", 0.5)), True), ((), False)])
+def test_kernel_matches_numpy(weights, at_com):
+    cfg = ImitationRewardConfig(joint_weights=weights, ee_at_com=at_com)
     rng = np.random.default_rng(0)
     n = 16
     sim = _states(rng, n, 0.3)
@@ -44,11 +52,11 @@ def test_kernel_matches_numpy(weights):
     ref[0][:, 7:] += rng.normal(0, 0.05, ref[0][:, 7:].shape).astype(np.float32)
     ref[0][:, :3] += rng.normal(0, 0.05, (n, 3)).astype(np.float32)
     ref[1] += rng.normal(0, 0.3, ref[1].shape).astype(np.float32)
-    ref[2] += rng.normal(0, 0.05, ref[2].shape).astype(np.float32)
-    rew = ImitationReward(cfg, JOINTS, LINKS, PARENTS, n, "cpu")
+    ref[2] = _unit_link_quats(ref[2] + rng.normal(0, 0.05, ref[2].shape).astype(np.float32))
+    rew = ImitationReward(cfg, JOINTS, LINKS, PARENTS, COMS, n, "cpu")
     arrays = [wp.array(a, dtype=wp.float32, device="cpu") for a in (sim[0], sim[1], ref[0], ref[1], sim[2], ref[2])]
     out = rew.compute(*arrays).numpy()
-    expect, terms = reference_numpy(cfg, JOINTS, LINKS, PARENTS, sim[0], sim[1], ref[0], ref[1], sim[2], ref[2])
+    expect, terms = reference_numpy(cfg, JOINTS, LINKS, PARENTS, COMS, sim[0], sim[1], ref[0], ref[1], sim[2], ref[2])
     np.testing.assert_allclose(rew.terms.numpy(), terms, rtol=2e-3, atol=1e-5)
     np.testing.assert_allclose(out, expect, rtol=2e-3, atol=1e-6)
     assert 0.0 < out.min() < out.max() < 1.0
@@ -57,7 +65,7 @@ def test_kernel_matches_numpy(weights):
 def test_on_reference_reward_is_one():
     rng = np.random.default_rng(1)
     q, qd, bs = _states(rng, 4, 0.5)
-    rew = ImitationReward(ImitationRewardConfig(), JOINTS, LINKS, PARENTS, 4, "cpu")
+    rew = ImitationReward(ImitationRewardConfig(), JOINTS, LINKS, PARENTS, COMS, 4, "cpu")
     arrays = [wp.array(a, dtype=wp.float32, device="cpu") for a in (q, qd, q, qd, bs, bs)]
     np.testing.assert_allclose(rew.compute(*arrays).numpy(), 1.0, atol=1e-6)
 
@@ -68,7 +76,7 @@ def test_each_term_scale():
     q, qd, bs = _states(rng, 1, 0.2)
     ref_q = q.copy()
     ref_q[:, 0] += 0.1
-    rew = ImitationReward(ImitationRewardConfig(), JOINTS, LINKS, PARENTS, 1, "cpu")
+    rew = ImitationReward(ImitationRewardConfig(), JOINTS, LINKS, PARENTS, COMS, 1, "cpu")
     arrays = [wp.array(a, dtype=wp.float32, device="cpu") for a in (q, qd, ref_q, qd, bs, bs)]
     assert rew.compute(*arrays).numpy()[0] == pytest.approx(np.exp(-2.5 * 0.01), rel=1e-4)
 
@@ -86,7 +94,7 @@ def test_velocity_term_is_joint_relative(cfg, lelbow_share):
     for link in range(len(LINKS)):
         sim_bs[0, 13 * link + 10:13 * link + 13] += (0.7, -0.4, 1.1)
     sim_bs[1, 13 * LINKS.index("lelbow") + 10] += 2.0  # the lelbow joint; no 3-DoF joint has lelbow as parent
-    rew = ImitationReward(cfg, JOINTS, LINKS, PARENTS, 2, "cpu")
+    rew = ImitationReward(cfg, JOINTS, LINKS, PARENTS, COMS, 2, "cpu")
     arrays = [wp.array(a, dtype=wp.float32, device="cpu") for a in (q, qd, q, qd, sim_bs, bs)]
     rew.compute(*arrays)
     e_vel = rew.terms.numpy()[:, 1]
@@ -104,7 +112,7 @@ def test_the_authors_weights_cover_every_joint_and_their_errors_are_23_times_mil
     arrays = [wp.array(a, dtype=wp.float32, device="cpu") for a in (q, qd, ref_q, qd, bs, bs)]
     e_pose = {}
     for name, cfg in (("authors", ImitationRewardConfig()), ("mean", ImitationRewardConfig(joint_error_norm=0.0))):
-        rew = ImitationReward(cfg, JOINTS, LINKS, PARENTS, 8, "cpu")
+        rew = ImitationReward(cfg, JOINTS, LINKS, PARENTS, COMS, 8, "cpu")
         rew.compute(*arrays)
         e_pose[name] = rew.terms.numpy()[:, 0]
     sum_w = sum(dict(AUTHORS_JOINT_WEIGHTS).values())
@@ -112,10 +120,34 @@ def test_the_authors_weights_cover_every_joint_and_their_errors_are_23_times_mil
     assert 20 < AUTHORS_JOINT_ERROR_NORM / sum_w < 25
 
 
+def test_end_effectors_are_measured_at_their_centre_of_mass():
+    """A hand turned about its wrist, the wrist in place: an end-effector error at the hand's
+    centre of mass, none at the wrist joint (runs saved before ee_at_com)."""
+    rng = np.random.default_rng(5)
+    q, qd, bs = _states(rng, 1, 0.2)
+    hand = LINKS.index("rwrist")
+    turned = bs.copy()
+    turned[0, 13 * hand + 3:13 * hand + 7] = (0.0, 0.0, np.sin(0.25), np.cos(0.25))  # 0.5 rad about z
+    bs[0, 13 * hand + 3:13 * hand + 7] = (0.0, 0.0, 0.0, 1.0)
+    arrays = [wp.array(a, dtype=wp.float32, device="cpu") for a in (q, qd, q, qd, turned, bs)]
+    c = COMS[hand]
+    moved = np.array([c[0] * np.cos(0.5) - c[1] * np.sin(0.5), c[0] * np.sin(0.5) + c[1] * np.cos(0.5), c[2]]) - c
+    for at_com, expect in ((True, (moved**2).sum() / 4), (False, 0.0)):
+        rew = ImitationReward(ImitationRewardConfig(ee_at_com=at_com), JOINTS, LINKS, PARENTS, COMS, 1, "cpu")
+        rew.compute(*arrays)
+        assert rew.terms.numpy()[0, 2] == pytest.approx(expect, rel=1e-4, abs=1e-9)
+    assert expect == 0.0 < (moved**2).sum()
+
+
 def test_a_run_saved_before_the_divisor_keeps_its_weighted_mean():
     saved = {k: v for k, v in dataclasses.asdict(ImitationRewardConfig(joint_weights=())).items()
-             if k != "joint_error_norm"}
-    assert upgrade_saved_reward({"imitation": {"reward": saved}})["imitation"]["reward"]["joint_error_norm"] == 0.0
+             if k not in ("joint_error_norm", "ee_at_com")}
+    upgraded = upgrade_saved_reward({"imitation": {"reward": saved}})["imitation"]["reward"]
+    assert upgraded["joint_error_norm"] == 0.0 and upgraded["ee_at_com"] is False
+    # saved with the divisor (session 15) but before ee_at_com: only the end effectors go back
+    with_norm = upgrade_saved_reward({"imitation": {"reward": {**saved, "joint_error_norm": 119.7}}})
+    assert with_norm["imitation"]["reward"]["joint_error_norm"] == 119.7
+    assert with_norm["imitation"]["reward"]["ee_at_com"] is False
     # what --resume, track and shipped decoders read a saved config with
     cfg = apply_overrides(PretrainConfig(), {"imitation": {"reward": saved}}, "saved")
     assert cfg.imitation.reward.joint_error_norm == 0.0 and cfg.imitation.reward.joint_weights == ()
@@ -125,3 +157,4 @@ def test_a_run_saved_before_the_divisor_keeps_its_weighted_mean():
     # a user's partial table is not a saved run's: the new defaults apply to what it leaves out
     partial = apply_overrides(PretrainConfig(), {"imitation": {"reward": {"k_pose": 20.0}}}, "user")
     assert partial.imitation.reward.joint_error_norm == AUTHORS_JOINT_ERROR_NORM
+    assert partial.imitation.reward.ee_at_com is True

@@ -72,8 +72,8 @@ class ImitationEnv:
         self.window = max(1, int(round(config.early_termination_window_s * w.sim.control_hz)))
         if tuple(self.rig.link_names) != tuple(lay.link_names):
             raise AssertionError("rig and world disagree on the link order")
-        self.reward_fn = ImitationReward(config.reward, lay.joint_names, lay.link_names, self.rig.parents, num_envs,
-                                         w.device)
+        self.reward_fn = ImitationReward(config.reward, lay.joint_names, lay.link_names, self.rig.parents,
+                                         self.rig.body_com, num_envs, w.device)
         E, d = num_envs, w.device
         with wp.ScopedDevice(d):
             self._clip = wp.zeros(E, dtype=wp.int32)

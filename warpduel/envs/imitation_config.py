@@ -43,6 +43,9 @@ class ImitationRewardConfig:
     # e_pose, e_vel = Σ_j w_j x_j² / joint_error_norm; 0 = the weighted mean Σ_j w_j x_j² / Σ_j w_j
     # (runs saved before this setting existed, with every weight 1)
     joint_error_norm: float = AUTHORS_JOINT_ERROR_NORM
+    # e_ee at each end-effector link's centre of mass (the authors'); off: at the link's origin,
+    # the wrist or ankle joint (runs saved before this setting existed)
+    ee_at_com: bool = True
 
     def validate(self) -> None:
         """Shapes and signs; the names are checked against the character when the reward is built."""
@@ -67,11 +70,16 @@ _SAVED_BEFORE_THE_NORM = {"k_pose", "k_vel", "k_ee", "k_root", "k_com", "root_w_
 
 
 def upgrade_saved_reward(data: dict) -> dict:
-    """A stage mapping whose ``[imitation.reward]`` is a complete table from before
-    ``joint_error_norm`` (a run's saved config, a checkpoint's or a shipped decoder's) keeps the
-    weighted mean it was trained with: resuming or tracking it must not change its reward."""
+    """A stage mapping whose ``[imitation.reward]`` is a complete table (a run's saved config, a
+    checkpoint's or a shipped decoder's) from before ``joint_error_norm`` keeps the weighted mean,
+    and one from before ``ee_at_com`` the end effectors at the links' origins, that it was trained
+    with: resuming or tracking it must not change its reward."""
     reward = (data.get("imitation") or {}).get("reward") if isinstance(data.get("imitation"), dict) else None
-    if not isinstance(reward, dict) or "joint_error_norm" in reward or not _SAVED_BEFORE_THE_NORM <= set(reward):
+    if not isinstance(reward, dict) or not _SAVED_BEFORE_THE_NORM <= set(reward):
         return data
-    return {**data, "imitation": {**data["imitation"], "reward": {**reward, "joint_error_norm": 0.0}}}
+    older = {"joint_error_norm": 0.0, "ee_at_com": False}
+    missing = {k: v for k, v in older.items() if k not in reward}
+    if not missing:
+        return data
+    return {**data, "imitation": {**data["imitation"], "reward": {**reward, **missing}}}
 

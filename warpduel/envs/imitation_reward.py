@@ -10,7 +10,9 @@ from warpduel.kernels.imitation_reward import TERMS, imitation_reward
 
 
 class ImitationReward:
-    def __init__(self, cfg: ImitationRewardConfig, joint_names, link_names, link_parents, worlds: int, device):
+    def __init__(self, cfg: ImitationRewardConfig, joint_names, link_names, link_parents, link_com, worlds: int,
+                 device):
+        """``link_com`` (links, 3): each link's centre of mass in its own frame."""
         self.cfg = cfg
         weights = dict(cfg.joint_weights)
         unknown = set(weights) - set(joint_names)
@@ -31,7 +33,9 @@ class ImitationReward:
             child = [list(link_names).index(j) for j in joint_names]
             self.joint_child = wp.array(child, dtype=wp.int32)
             self.joint_parent = wp.array([int(link_parents[c]) for c in child], dtype=wp.int32)
-            self.ee_links = wp.array([list(link_names).index(n) for n in cfg.end_effectors], dtype=wp.int32)
+            ee = [list(link_names).index(n) for n in cfg.end_effectors]
+            self.ee_links = wp.array(ee, dtype=wp.int32)
+            self.ee_offset = wp.array(ee_offsets(cfg, link_com, ee), dtype=wp.vec3)
             self.k = wp.array([cfg.k_pose, cfg.k_vel, cfg.k_ee, cfg.k_root, cfg.k_com], dtype=wp.float32)
             self.reward = wp.zeros(worlds, dtype=wp.float32)
             self.terms = wp.zeros((worlds, TERMS), dtype=wp.float32)
@@ -41,16 +45,22 @@ class ImitationReward:
     def compute(self, sim_q, sim_qd, ref_q, ref_qd, sim_bs, ref_bs) -> wp.array:
         wp.launch(imitation_reward, dim=self.reward.shape[0],
                   inputs=[sim_q, sim_qd, ref_q, ref_qd, sim_bs, ref_bs, self.joint_weight, self.joint_child,
-                          self.joint_parent, self.ee_links,
+                          self.joint_parent, self.ee_links, self.ee_offset,
                           self.links, float(self.cfg.joint_error_norm), self.k, self.root_w, self.com_w],
                   outputs=[self.reward, self.terms])
         return self.reward
 
 
-def reference_numpy(cfg: ImitationRewardConfig, joint_names, link_names, link_parents, sim_q, sim_qd, ref_q, ref_qd,
-                    sim_bs, ref_bs) -> tuple[np.ndarray, np.ndarray]:
+def ee_offsets(cfg: ImitationRewardConfig, link_com, ee: list[int]) -> np.ndarray:
+    """(end effectors, 3): where e_ee measures each end effector, in its link's frame."""
+    com = np.asarray(link_com, dtype=np.float32).reshape(-1, 3)
+    return com[ee] if cfg.ee_at_com else np.zeros((len(ee), 3), np.float32)
+
+
+def reference_numpy(cfg: ImitationRewardConfig, joint_names, link_names, link_parents, link_com, sim_q, sim_qd,
+                    ref_q, ref_qd, sim_bs, ref_bs) -> tuple[np.ndarray, np.ndarray]:
     """Float64 numpy version of the kernel, for tests."""
-    from warpduel.motion.quat import quat_from_euler, quat_mul, quat_conj
+    from warpduel.motion.quat import quat_from_euler, quat_mul, quat_conj, quat_rotate
 
     def angle_sq(a, b):
         r = quat_mul(quat_conj(a), b)
@@ -72,7 +82,12 @@ def reference_numpy(cfg: ImitationRewardConfig, joint_names, link_names, link_pa
                    for c in child], 1)
     e_vel = ((dv ** 2).sum(-1) * wj).sum(1) / norm
     ee = [list(link_names).index(n) for n in cfg.end_effectors]
-    pe = np.stack([sim_bs[:, 13 * i:13 * i + 3] - ref_bs[:, 13 * i:13 * i + 3] for i in ee], 1)
+    off = ee_offsets(cfg, link_com, ee).astype(np.float64)
+
+    def point(bs, n, i):
+        return bs[:, 13 * i:13 * i + 3] + quat_rotate(bs[:, 13 * i + 3:13 * i + 7].astype(np.float64), off[n])
+
+    pe = np.stack([point(sim_bs, n, i) - point(ref_bs, n, i) for n, i in enumerate(ee)], 1)
     e_ee = (pe ** 2).sum(-1).mean(1)
     e_root = (cfg.root_w_pos * ((sim_q[:, :3] - ref_q[:, :3]) ** 2).sum(1)
               + cfg.root_w_rot * angle_sq(sim_q[:, 3:7], ref_q[:, 3:7])
