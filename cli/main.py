@@ -317,10 +317,15 @@ def transfer(
         pool=dataclasses.replace(cfg.pool, **{"size": v for v in pool.values()}),
         schedule=dataclasses.replace(cfg.schedule, **{("mode" if k == "schedule" else k): v for k, v in plan.items()}))
     cfg = replace_from_mapping(cfg, parse_overrides(set_), "--set")
+    # the schedule flags are changes a resume may make (below --set, as for a new run); a constant
+    # schedule drops the alternation's saved numbers, which only apply to alternating
+    schedule_flags = {"schedule": {("mode" if k == "schedule" else k): v for k, v in plan.items()}} if plan else {}
+    if plan.get("schedule", "alternating") != "alternating":
+        schedule_flags["schedule"] = {"enc_only_iters": enc_only_iters, "alternate_every": alternate_every,
+                                      **schedule_flags["schedule"]}
     changes = _resume_changes(ctx, resume, config, set_, cfg, sport="sport", source="source", worlds="worlds",
                               seed="seed", shared_policy="shared_policy", pool_size="pool.size",
-                              schedule="schedule.mode", enc_only_iters="schedule.enc_only_iters",
-                              alternate_every="schedule.alternate_every")
+                              flag_changes=schedule_flags)
     if not resume:
         cfg.validate()
     limit_s = _minutes(time_limit)
@@ -336,11 +341,12 @@ def transfer(
 
 
 def _resume_changes(ctx: typer.Context, resume: bool, config: Optional[Path], set_: list[str], cfg,
-                    **fixed: str) -> dict | None:
-    """With --resume: the settings --config and --set change (the run's saved ones hold
-    otherwise; warpduel.learn.runner says which may change), plus ``_fixed``: the flags given
-    that fix what the run simulates ({flag: (setting, value)}), refused if they differ from the
-    saved ones rather than silently ignored."""
+                    flag_changes: dict | None = None, **fixed: str) -> dict | None:
+    """With --resume: the settings --config, the flags in ``flag_changes`` ({section: {field:
+    value}}) and --set change, in that order of precedence (the run's saved ones hold otherwise;
+    warpduel.learn.runner says which may change), plus ``_fixed``: the flags given that fix what
+    the run simulates ({flag: (setting, value)}), refused if they differ from the saved ones
+    rather than silently ignored."""
     if not resume:
         return None
     from functools import reduce
@@ -348,7 +354,7 @@ def _resume_changes(ctx: typer.Context, resume: bool, config: Optional[Path], se
     from warpduel.config import parse_overrides, read_toml
 
     changes = read_toml(config) if config is not None else {}
-    for key, value in parse_overrides(set_).items():
+    for key, value in [*(flag_changes or {}).items(), *parse_overrides(set_).items()]:
         if isinstance(value, dict) and isinstance(changes.get(key), dict):
             changes[key] = {**changes[key], **value}
         else:

@@ -79,3 +79,37 @@ def test_resume_with_the_runs_own_settings_changes_nothing(run, cli, tmp_path):
 def _run(cli, args):
     r = cli(*args)
     return r.returncode, r.stdout, r.stderr
+
+
+def test_a_resumed_transfer_may_change_its_schedule(cli, tmp_path):
+    """The schedule says which iterations train the decoder, not what is simulated: a resume may
+    change it (here: freeze the decoder from iteration 2 on, where the saved schedule had e2e),
+    from the flags or --set, and writes it back; what the worlds simulate stays refused."""
+    from tests.test_transfer import TINY, _decoder
+
+    path, _ = _decoder(tmp_path, "boxing")
+    run = tmp_path / "run"
+    base = ["transfer", "--sport", "boxing", "--worlds", "2", "--device", "cpu", "--run-dir", str(run)]
+    code, _, err = _run(cli, [*base, "--from", str(path), "--iterations", "2", "--enc-only-iters", "0",
+                              "--alternate-every", "1", "--set", "checkpoint_every=1", *TINY])
+    assert code == 0, err
+
+    def decoder():
+        saved = torch.load(run / "checkpoints" / "player_red.pt", weights_only=True)["state_dict"]
+        return {k: v for k, v in saved.items() if k.startswith("decoder.")}
+
+    before = decoder()
+    code, _, err = _run(cli, [*base, "--resume", "--iterations", "3", "--enc-only-iters", "100"])
+    assert code == 0, err
+    after = decoder()
+    assert all(torch.equal(before[k], after[k]) for k in before)  # iteration 2 was Enc-only, not e2e
+    assert tomllib.loads((run / "config.toml").read_text())["schedule"]["enc_only_iters"] == 100
+    code, _, err = _run(cli, [*base, "--resume", "--iterations", "5", "--set", "schedule.enc_only_iters=0"])
+    assert code == 0, err  # iterations 3 and 4: Enc-only and e2e again, as the first schedule had them
+    assert any(not torch.equal(after[k], v) for k, v in decoder().items())
+    code, _, err = _run(cli, [*base, "--resume", "--iterations", "6", "--schedule", "enc-only"])
+    assert code == 0, err  # the saved alternation's numbers do not stand in its way
+    assert tomllib.loads((run / "config.toml").read_text())["schedule"] == \
+        {"mode": "enc-only", "enc_only_iters": 300, "alternate_every": 50}
+    code, _, err = _run(cli, [*base, "--resume", "--iterations", "7", "--set", "sim.physics_hz=120"])
+    assert code == 2 and "keeps sim" in err
