@@ -114,3 +114,23 @@ def test_each_phase_resumes_at_its_own_learning_rate(tmp_path):
         schedule.apply(fixed.policy, it, fixed.ppo)
         assert fixed.ppo.lr == cfg.lr
         fixed.train_iteration()
+
+
+def test_decoder_anchor_pulls_an_e2e_decoder_back_toward_the_pretrained_one():
+    env, policy = _toy_policy()
+    pretrained = _decoder(policy)
+    trainer = Trainer(env, policy, PPOConfig(steps_per_env=16, minibatch_size=128, epochs=2, lr=1e-2), seed=0)
+    schedule = TransferSchedule("e2e", decoder_anchor=0.25)
+    schedule.apply(policy, 0, trainer.ppo)
+    trainer.train_iteration()
+    trained = _decoder(policy)
+    assert not all(torch.equal(a, b) for a, b in zip(trained, pretrained))
+    schedule.pull_decoder(policy, pretrained, "e2e")
+    for p, t, p0 in zip(policy.decoder.parameters(), trained, pretrained):
+        torch.testing.assert_close(p.detach(), 0.75 * t + 0.25 * p0)
+    before = _decoder(policy)
+    schedule.pull_decoder(policy, pretrained, "enc-only")  # a frozen decoder is left alone
+    TransferSchedule("e2e").pull_decoder(policy, pretrained, "e2e")  # off by default
+    assert all(torch.equal(a, b) for a, b in zip(before, _decoder(policy)))
+    with pytest.raises(WarpduelError, match="decoder_anchor"):
+        TransferSchedule(decoder_anchor=1.0).validate()

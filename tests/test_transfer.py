@@ -190,3 +190,29 @@ def test_a_start_that_saved_nothing_does_not_block_its_directory(tmp_path):
                          ppo=PPOConfig(steps_per_env=8, minibatch_size=16, epochs=1))
     assert transfer(cfg, run).iterations == 1
     assert (run / "decoder_source.pt").read_bytes() == path.read_bytes()
+
+
+def test_decoder_anchor_pulls_toward_the_pretrained_decoder_across_a_resume(tmp_path):
+    """schedule.decoder_anchor = ρ: after each e2e update the decoder is (1 − ρ)·trained + ρ·pretrained.
+    The pretrained one is the --from decoder, also after a resume (not the checkpoint's decoder):
+    two iterations straight and one + one resumed give the same decoder."""
+    path, imitation = _decoder(tmp_path, "boxing")
+    pretrained = imitation.decoder.state_dict()
+
+    def run(name, anchor, iterations, resume=False):
+        cfg = TransferConfig(sport="boxing", source=str(path), worlds=2, iterations=iterations, seed=3,
+                             checkpoint_every=1, shared_policy=True,
+                             schedule=TransferSchedule("e2e", decoder_anchor=anchor),
+                             ppo=PPOConfig(steps_per_env=8, minibatch_size=16, epochs=1, lr=1e-3))
+        transfer(cfg, tmp_path / name, resume=resume)
+        saved = torch.load(tmp_path / name / "checkpoints" / "player_shared.pt", weights_only=True)["state_dict"]
+        return {k: saved[f"decoder.{k}"] for k in pretrained}
+
+    free, pulled = run("free", 0.0, 1), run("pulled", 0.5, 1)
+    assert any(not torch.equal(free[k], pretrained[k]) for k in pretrained)
+    for k in pretrained:
+        torch.testing.assert_close(pulled[k], 0.5 * free[k] + 0.5 * pretrained[k])
+    straight = run("straight", 0.5, 2)
+    resumed = run("pulled", 0.5, 2, resume=True)
+    assert all(torch.equal(straight[k], resumed[k]) for k in pretrained)
+    assert any(not torch.equal(straight[k], pulled[k]) for k in pretrained)

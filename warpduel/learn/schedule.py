@@ -1,10 +1,14 @@
 """Transfer schedule (paper §4.4): Enc-only (decoder frozen) for the first K iterations, then alternate
 every M iterations between Enc-Dec-e2e and Enc-only. ``enc-only`` and ``e2e`` are the two
-constant schedules of the paper's comparison."""
+constant schedules of the paper's comparison. ``decoder_anchor`` (ours, off by default) pulls a
+decoder trained end to end back toward the pretrained one after every e2e iteration: the
+co-trained decoders of our CPU campaign drifted into motions that topple (docs/training.md)."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+
+import torch
 
 from warpduel.errors import WarpduelError
 
@@ -16,6 +20,7 @@ class TransferSchedule:
     mode: str = "alternating"
     enc_only_iters: int = 300
     alternate_every: int = 50
+    decoder_anchor: float = 0.0  # per e2e iteration, this fraction of the decoder's drift is undone
 
     def validate(self) -> None:
         if self.mode not in MODES:
@@ -24,6 +29,10 @@ class TransferSchedule:
             raise WarpduelError(f"--enc-only-iters must be ≥ 0, got {self.enc_only_iters}")
         if self.alternate_every < 1:
             raise WarpduelError(f"--alternate-every must be ≥ 1, got {self.alternate_every}")
+        if not 0.0 <= self.decoder_anchor < 1.0:
+            raise WarpduelError(f"schedule.decoder_anchor must be in [0, 1), got {self.decoder_anchor}",
+                                hint="the fraction of the decoder's drift from the pretrained one undone per "
+                                     "e2e iteration, e.g. 0.01; 0 = off (the paper)")
         if self.mode != "alternating" and (self.enc_only_iters, self.alternate_every) != (300, 50):
             raise WarpduelError(f"--enc-only-iters/--alternate-every only apply to --schedule alternating, "
                                 f"not {self.mode!r}", hint="drop them or use --schedule alternating")
@@ -54,3 +63,12 @@ class TransferSchedule:
             if self.unfreezes_at(iteration):
                 ppo.restart_momentum(policy.decoder.parameters())
         return phase
+
+    def pull_decoder(self, policy, anchor: list, phase: str) -> None:
+        """After an e2e iteration's update: move ``policy``'s decoder ``decoder_anchor`` of the way
+        back to ``anchor`` (the pretrained decoder's parameters, in ``decoder.parameters()`` order),
+        i.e. θ ← (1 − ρ)·θ + ρ·θ₀; Enc-only iterations leave the frozen decoder alone."""
+        if phase != "e2e" or self.decoder_anchor == 0.0:
+            return
+        with torch.no_grad():
+            torch._foreach_lerp_(list(policy.decoder.parameters()), anchor, self.decoder_anchor)

@@ -76,6 +76,10 @@ class SelfPlayTrainer:
         # shared env in lockstep, so this class runs the rollout and each Trainer learns from its part
         self.learners = [Trainer(seat, policy, cfg, seed=seed + 1000 * i, comm=self.comm)
                          for i, (seat, policy) in enumerate(zip(self.seats, policies))]
+        # the decoders as built from the pretrained one, before any checkpoint is loaded: what
+        # schedule.decoder_anchor pulls back toward
+        self.anchors = [[p.detach().clone() for p in policy.decoder.parameters()] for policy in policies] \
+            if schedule.decoder_anchor > 0 else None
         self.iteration = 0
 
     @property
@@ -132,8 +136,10 @@ class SelfPlayTrainer:
                 self.pool.record(obs, terminated | truncated, info["winner"])
         lap("collect_s")
         metrics: dict[str, float] = {}
-        for name, learner, phase in zip(self.names(), self.learners, phases):
+        for i, (name, learner, phase) in enumerate(zip(self.names(), self.learners, phases)):
             seat_metrics = learner.learn(learner.collector.finish())
+            if self.anchors is not None:
+                self.schedule.pull_decoder(learner.policy, self.anchors[i], phase)
             usage = learner.buffer.omega_prev.mean(dim=(0, 1))
             self.comm.all_reduce_mean_(usage)
             seat_metrics.update({f"expert_{i}": float(u) for i, u in enumerate(usage)})
