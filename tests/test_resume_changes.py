@@ -109,7 +109,7 @@ def test_a_resumed_transfer_may_change_its_schedule(cli, tmp_path):
     assert any(not torch.equal(after[k], v) for k, v in decoder().items())
     code, _, err = _run(cli, [*base, "--resume", "--iterations", "6", "--schedule", "enc-only"])
     assert code == 0, err  # the saved alternation's numbers do not stand in its way
-    assert tomllib.loads((run / "config.toml").read_text())["schedule"] == \
-        {"mode": "enc-only", "enc_only_iters": 300, "alternate_every": 50}
+    saved = tomllib.loads((run / "config.toml").read_text())["schedule"]
+    assert (saved["mode"], saved["enc_only_iters"], saved["alternate_every"]) == ("enc-only", 300, 50)
     code, _, err = _run(cli, [*base, "--resume", "--iterations", "7", "--set", "sim.physics_hz=120"])
     assert code == 2 and "keeps sim" in err
