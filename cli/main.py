@@ -312,17 +312,17 @@ def transfer(
                    shared_policy=shared_policy)
     pool = _given(ctx, pool_size=pool_size)
     plan = _given(ctx, schedule=schedule, enc_only_iters=enc_only_iters, alternate_every=alternate_every)
+    plan = {("mode" if k == "schedule" else k): v for k, v in plan.items()}  # as TransferSchedule names them
     cfg = dataclasses.replace(
         cfg, **flags,
         pool=dataclasses.replace(cfg.pool, **{"size": v for v in pool.values()}),
-        schedule=dataclasses.replace(cfg.schedule, **{("mode" if k == "schedule" else k): v for k, v in plan.items()}))
+        schedule=dataclasses.replace(cfg.schedule, **plan))
     cfg = replace_from_mapping(cfg, parse_overrides(set_), "--set")
     # the schedule flags are changes a resume may make (below --set, as for a new run); a constant
     # schedule drops the alternation's saved numbers, which only apply to alternating
-    schedule_flags = {"schedule": {("mode" if k == "schedule" else k): v for k, v in plan.items()}} if plan else {}
-    if plan.get("schedule", "alternating") != "alternating":
-        schedule_flags["schedule"] = {"enc_only_iters": enc_only_iters, "alternate_every": alternate_every,
-                                      **schedule_flags["schedule"]}
+    if plan.get("mode", "alternating") != "alternating":
+        plan = {"enc_only_iters": enc_only_iters, "alternate_every": alternate_every, **plan}
+    schedule_flags = {"schedule": plan} if plan else {}
     changes = _resume_changes(ctx, resume, config, set_, cfg, sport="sport", source="source", worlds="worlds",
                               seed="seed", shared_policy="shared_policy", pool_size="pool.size",
                               flag_changes=schedule_flags)

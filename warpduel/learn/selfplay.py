@@ -136,10 +136,11 @@ class SelfPlayTrainer:
                 self.pool.record(obs, terminated | truncated, info["winner"])
         lap("collect_s")
         metrics: dict[str, float] = {}
-        for i, (name, learner, phase) in enumerate(zip(self.names(), self.learners, phases)):
+        anchors = self.anchors or [None] * len(self.learners)
+        for name, learner, phase, anchor in zip(self.names(), self.learners, phases, anchors):
             seat_metrics = learner.learn(learner.collector.finish())
-            if self.anchors is not None:
-                self.schedule.pull_decoder(learner.policy, self.anchors[i], phase)
+            if anchor is not None:
+                self.schedule.pull_decoder(learner.policy, anchor, phase)
             usage = learner.buffer.omega_prev.mean(dim=(0, 1))
             self.comm.all_reduce_mean_(usage)
             seat_metrics.update({f"expert_{i}": float(u) for i, u in enumerate(usage)})
