@@ -70,6 +70,10 @@ class SimConfig:
     # "mujoco-warp" runs MuJoCo-Warp's kernels on the CPU. GPUs always run MuJoCo-Warp.
     cpu_solver: str = "mujoco-c"
     cpu_threads: int = 0  # threads of MuJoCo's rollout for "mujoco-c"; 0 = one per core (results do not depend on it)
+    # An env's whole control step (physics and the env's own kernels) replayed as one graph: a CUDA
+    # graph on a GPU, Warp's CPU graph with cpu_solver "mujoco-warp" (docs/training.md#speed).
+    # How a step runs, not what it computes.
+    graph: bool = True
 
     def dynamics(self) -> dict[str, Any]:
         """The settings a policy's motor skills depend on; player and decoder files record them."""

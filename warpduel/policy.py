@@ -278,13 +278,17 @@ class Policy(nn.Module):
         omega_prev: torch.Tensor,
         generator: torch.Generator | None = None,
         deterministic: bool = False,
+        noise: torch.Tensor | None = None,
     ) -> ActOutput:
+        """``noise``: the standard-normal draws (E, A) to explore with, drawn by the caller (a CUDA
+        graph replaying this call cannot draw from ``generator`` itself); else drawn here."""
         obs_n = self.obs_norm(obs)
         mean, omega_hat = self._mean(obs_n, omega_prev)
         if deterministic:
             actions = mean
         else:
-            noise = torch.randn(mean.shape, generator=generator, device=mean.device, dtype=mean.dtype)
+            if noise is None:
+                noise = torch.randn(mean.shape, generator=generator, device=mean.device, dtype=mean.dtype)
             actions = mean + noise * torch.exp(self.log_std)
         return ActOutput(actions, self._log_prob(actions, mean), self._value_n(obs_n), omega_hat, mean)
 

@@ -316,7 +316,9 @@ class DuelWorld:
         if actions is not None:
             self._copy_actions(actions)
         with wp.ScopedDevice(self.device):
-            if self._use_graph():
+            if self.device.is_capturing:  # an env records its whole step (envs/captured.py): inline
+                self._control_step()
+            elif self._use_graph():
                 if self._graph is None:
                     # The eager warm-up compiles kernels, allocates, and is this call's step; the
                     # capture only records launches, it does not advance the simulation.

@@ -59,6 +59,7 @@ import torch
 import warp as wp
 
 from warpduel.config import SimConfig, SportConfig, WorldConfig, sport_config
+from warpduel.envs.captured import CapturedSteps
 from warpduel.envs.competition_config import CompetitionConfig
 from warpduel.envs.state import arrays_state, load_arrays
 from warpduel.errors import AssetError, WarpduelError
@@ -132,6 +133,7 @@ class CompetitionEnv:
             self._build_geometry()
             self._build_buffers()
         self._check_obs_dim(sport.name)
+        self._captured = CapturedSteps(self.wp_device, w.sim.graph and w.batch is None, f"the {sport.name} env's step")
         if self.wp_device.is_cuda:
             torch.cuda.set_stream(wp.stream_to_torch(self.wp_device.stream))
 
@@ -311,17 +313,21 @@ class CompetitionEnv:
     def step(self, actions: torch.Tensor):
         with wp.ScopedDevice(self.wp_device):
             self.actions_t.copy_(actions.reshape(self.actions_t.shape))
-            self.world.step()
-            self._geometry()
-            self._judge()
-            self._finish()
-            self._observe()
-            wp.copy(self._final_obs, self._obs)
-            if self.auto_reset:
-                self._restart(self._done)
-                self._observe()
-            wp.copy(self._prev_qd, self.world.state_0.joint_qd)
+            self._captured(self._advance, key=self.auto_reset)
         return self.obs_t, self.reward_t, self.terminated_t, self.truncated_t, self._info
+
+    def _advance(self) -> None:
+        """The device work of one step after the actions are in: one graph when captured."""
+        self.world.step()
+        self._geometry()
+        self._judge()
+        self._finish()
+        self._observe()
+        wp.copy(self._final_obs, self._obs)
+        if self.auto_reset:
+            self._restart(self._done)
+            self._observe()
+        wp.copy(self._prev_qd, self.world.state_0.joint_qd)
 
     def consume_stats(self) -> dict[str, float]:
         """Means since the last call (one host sync): per finished episode (``episodes``,
@@ -422,3 +428,4 @@ class CompetitionEnv:
         self.world.load_state_dict(state["world"])
         if self.library is not None and "library_counter" in state:
             self.library.load_rng_state(state)
+        self._captured.invalidate()  # the library's seed is a launch argument

@@ -21,6 +21,7 @@ import torch
 import warp as wp
 
 from warpduel.config import SimConfig, SportConfig, WorldConfig, sport_config
+from warpduel.envs.captured import CapturedSteps
 from warpduel.envs.imitation_config import ImitationRewardConfig
 from warpduel.envs.imitation_reward import ImitationReward
 from warpduel.envs.state import arrays_state, load_arrays
@@ -105,6 +106,7 @@ class ImitationEnv:
         self._terms_sum = torch.zeros(self.terms_t.shape[1], dtype=torch.float64, device=self.device)
         self._terms_count = 0
         self._diverged = wp.zeros(1, dtype=wp.int32, device=self.wp_device)
+        self._captured = CapturedSteps(self.wp_device, w.sim.graph and w.batch is None, "the imitation env's step")
         if self.wp_device.is_cuda:
             # One stream for everything: torch (the policy) runs on Warp's stream, so actions
             # written by torch are ordered before the kernels that read them, with no syncs,
@@ -120,31 +122,35 @@ class ImitationEnv:
         return self.obs_t
 
     def step(self, actions: torch.Tensor):
-        w = self.world
-        lay = w.layout
         with wp.ScopedDevice(self.wp_device):
             self.actions_t.copy_(actions.reshape(self.actions_t.shape))
-            w.step()
-            wp.launch(K.advance_clock, dim=self.num_envs, inputs=[self._time, self._steps, w.sim.control_dt])
-            self.library.body_state(self._clip, self._time, out=self._ref_bs, facing=self._ref_facing)
-            self.library.joint_state(self._clip, self._time, q_out=self._ref_q, qd_out=self._ref_qd)
-            sim_q = w.state_0.joint_q.reshape((self.num_envs, lay.coords_per_player))
-            sim_qd = w.state_0.joint_qd.reshape((self.num_envs, lay.dofs_per_player))
-            self.reward_fn.compute(sim_q, sim_qd, self._ref_q, self._ref_qd, w.body_state, self._ref_bs)
-            c = self.cfg
-            wp.launch(K.episode_flags, dim=self.num_envs,
-                      inputs=[self.reward_fn.reward, self.reward_fn.terms, w.body_state, w.fallen, self._clip, self._time, self._steps,
-                              self._durations, self._history, self.window, c.early_termination_min_reward,
-                              c.horizon, int(c.terminate_on_fall)],
-                      outputs=[self._terminated, self._truncated, self._done, self._diverged])
-            self._observe()
-            wp.copy(self._final_obs, self._obs)  # what a truncated episode bootstraps from
-            self._restart(self._done)
-            self._observe()
+            self._captured(self._advance)
         self._terms_sum += self.terms_t.sum(dim=0, dtype=torch.float64)
         self._terms_count += self.num_envs
         info = {"final_obs": self.final_obs_t, "reward_terms": self.terms_t}
         return self.obs_t, self.reward_t, self.terminated_t, self.truncated_t, info
+
+    def _advance(self) -> None:
+        """The device work of one step after the actions are in: one graph when captured."""
+        w = self.world
+        lay = w.layout
+        w.step()
+        wp.launch(K.advance_clock, dim=self.num_envs, inputs=[self._time, self._steps, w.sim.control_dt])
+        self.library.body_state(self._clip, self._time, out=self._ref_bs, facing=self._ref_facing)
+        self.library.joint_state(self._clip, self._time, q_out=self._ref_q, qd_out=self._ref_qd)
+        sim_q = w.state_0.joint_q.reshape((self.num_envs, lay.coords_per_player))
+        sim_qd = w.state_0.joint_qd.reshape((self.num_envs, lay.dofs_per_player))
+        self.reward_fn.compute(sim_q, sim_qd, self._ref_q, self._ref_qd, w.body_state, self._ref_bs)
+        c = self.cfg
+        wp.launch(K.episode_flags, dim=self.num_envs,
+                  inputs=[self.reward_fn.reward, self.reward_fn.terms, w.body_state, w.fallen, self._clip, self._time, self._steps,
+                          self._durations, self._history, self.window, c.early_termination_min_reward,
+                          c.horizon, int(c.terminate_on_fall)],
+                  outputs=[self._terminated, self._truncated, self._done, self._diverged])
+        self._observe()
+        wp.copy(self._final_obs, self._obs)  # what a truncated episode bootstraps from
+        self._restart(self._done)
+        self._observe()
 
     def reference_actions(self, lead_steps: int = 1) -> torch.Tensor:
         """(E, action_dim) PD targets that replay the reference: its joint angles ``lead_steps``
@@ -199,3 +205,4 @@ class ImitationEnv:
         load_arrays(self, self._STATE, state, self.wp_device)
         self.world.load_state_dict(state["world"])
         self.library.load_rng_state(state)
+        self._captured.invalidate()  # the library's seed is a launch argument

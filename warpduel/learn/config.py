@@ -46,8 +46,9 @@ class PPOConfig:
     lr_factor: float = 1.5
     lr_min: float = 1e-6
     lr_max: float = 1e-2
-    # How the update runs on a GPU, not what it computes (docs/training.md#speed): each minibatch
-    # step replayed as one CUDA graph (one process only), and TF32 tensor cores for float32 matmuls.
+    # How training runs on a GPU, not what it computes (docs/training.md#speed): each PPO minibatch
+    # step (one process only) and each half of a rollout step (the policy's action, the
+    # transition's bookkeeping) replayed as one CUDA graph, and TF32 tensor cores for float32 matmuls.
     cuda_graph: bool = True
     tf32: bool = True
 

@@ -25,11 +25,15 @@ import torch
 class GraphedStep:
     WARMUP_CALLS = 3
 
-    def __init__(self, step: Callable[[], None], before_capture: Callable[[], None]):
+    def __init__(self, step: Callable[[], None], before_capture: Callable[[], None] = lambda: None,
+                 what: str = "the PPO minibatch step", setting: str = "ppo.cuda_graph"):
         """``step()`` does one step on the static buffers; ``before_capture()`` runs right before a
         capture (e.g. ``optimizer.zero_grad(set_to_none=True)``, so that backward allocates the
-        gradients inside the graph's memory pool and Adam records only the parameters that get one)."""
+        gradients inside the graph's memory pool and Adam records only the parameters that get one).
+        ``what`` and ``setting`` name the step and the switch that turns graphs off, for the warning
+        a failed capture gives."""
         self.step, self.before_capture = step, before_capture
+        self.what, self.setting = what, setting
         self.graph: torch.cuda.CUDAGraph | None = None
         self.key: Hashable = None
         self.warm = 0
@@ -67,8 +71,8 @@ class GraphedStep:
                 self.step()
         except RuntimeError as err:  # an op that cannot be captured (a torch or driver change): run eager
             self.failed = True
-            warnings.warn(f"the PPO minibatch step could not be captured as a CUDA graph ({err}); "
-                          "it runs eagerly from here on (--set ppo.cuda_graph=false says so up front)")
+            warnings.warn(f"{self.what} could not be captured as a CUDA graph ({err}); "
+                          f"it runs eagerly from here on (--set {self.setting}=false says so up front)")
             self.before_capture()  # drop what the failed capture allocated
             self.step()
             return

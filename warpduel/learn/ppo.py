@@ -387,7 +387,7 @@ class Trainer:
         self.buffer = RolloutBuffer(
             cfg.steps_per_env, env.num_envs, env.obs_dim, env.action_dim, policy.cfg.num_experts, torch.device(env.device)
         )
-        self.collector = Collector(env, policy, seed=rank_seed(seed, self.comm.rank))
+        self.collector = Collector(env, policy, seed=rank_seed(seed, self.comm.rank), graph=cfg.cuda_graph)
         self.ppo = PPO(policy, cfg, self.comm, seed=seed)
         self.iteration = 0
 

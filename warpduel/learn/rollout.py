@@ -30,6 +30,7 @@ from typing import Any, Protocol
 import torch
 
 from warpduel.errors import WarpduelError
+from warpduel.learn.cuda_graph import GraphedStep
 from warpduel.learn.normalizer import Moments
 
 
@@ -162,20 +163,36 @@ def summarize(sums: dict[str, float]) -> dict[str, float]:
 
 class Collector:
     """Steps the env with the policy and fills a buffer. Keeps, between iterations, the current
-    observation, ω̂ per env, the running episode returns, and its own action-noise generator."""
+    observation, ω̂ per env, the running episode returns, and its own action-noise generator.
 
-    def __init__(self, env: VecEnv, policy, seed: int):
+    Everything a control step touches lives in tensors allocated once and written in place (the
+    step's index into the buffer too), so that on a GPU each half of a step — the policy's action
+    (``act``) and the bookkeeping of the transition (``record``) — is replayed as one CUDA graph
+    (``graph=True``; docs/training.md#speed) instead of ~100 small kernel launches from Python.
+    Eager and graphed collection compute the same thing, in the same order."""
+
+    def __init__(self, env: VecEnv, policy, seed: int, graph: bool = False):
         self.env = env
         self.policy = policy
         self.device = torch.device(env.device)
         self.generator = torch.Generator(device=self.device)
         self.generator.manual_seed(seed)
-        self.obs = env.reset()
+        self.obs = env.reset().clone()
         E = env.num_envs
         self.omega = policy.initial_state(E, self.device)
         self.ep_return = torch.zeros(E, device=self.device)
         self.ep_length = torch.zeros(E, device=self.device)
         self.moments = Moments.zeros(env.obs_dim, self.device)
+        f = dict(device=self.device, dtype=torch.float32)
+        self._noise = torch.zeros(E, env.action_dim, **f)
+        self._actions = torch.zeros(E, env.action_dim, **f)
+        self._omega_hat = torch.zeros_like(self.omega)
+        self._t = torch.zeros(1, dtype=torch.long, device=self.device)  # the step's row of the buffer
+        self._sums = [torch.zeros((), **f) for _ in range(6)]
+        self._record_inputs: tuple = ()
+        self.graphed = graph and self.device.type == "cuda"
+        self._act_graph = GraphedStep(self._act_step, what="the rollout's policy step")
+        self._record_graph = GraphedStep(self._record_step, what="the rollout's bookkeeping step")
 
     def collect(self, buf: RolloutBuffer) -> RolloutStats:
         """Fill ``buf`` with T steps. Observation moments of the inputs seen are accumulated in
@@ -192,32 +209,58 @@ class Collector:
     # The three steps of ``collect`` are public so that a two-player trainer can interleave two
     # collectors (one per seat) around a single env step.
     def begin(self, buf: RolloutBuffer) -> None:
-        zero = torch.zeros((), device=self.device)
         self._buf = buf
-        self._sums = [zero.clone() for _ in range(6)]
+        self._t.zero_()
+        for s in self._sums:
+            s.zero_()
 
     def act(self, t: int) -> torch.Tensor:
-        buf, obs = self._buf, self.obs
-        out = self.policy.act(obs, self.omega, generator=self.generator)
-        buf.obs[t].copy_(obs)
-        buf.omega_prev[t].copy_(self.omega)
-        buf.actions[t].copy_(out.actions)
-        buf.means[t].copy_(out.mean)
-        buf.log_probs[t].copy_(out.log_prob)
-        buf.values[t].copy_(out.value)
-        self.moments = self.moments.merge(Moments.of_batch(obs))
-        self._omega_hat = out.omega_hat
-        return out.actions
+        """The actions of step ``t`` (a tensor this collector overwrites at its next step)."""
+        # drawn outside the graph, from the collector's own generator: the same draws either way
+        torch.randn(self._noise.shape, generator=self.generator, device=self.device, out=self._noise)
+        if self.graphed:
+            self._act_graph(self._graph_key())
+        else:
+            self._act_step()
+        return self._actions
+
+    def _act_step(self) -> None:
+        buf, obs, t = self._buf, self.obs, self._t
+        out = self.policy.act(obs, self.omega, noise=self._noise)
+        for field, value in ((buf.obs, obs), (buf.omega_prev, self.omega), (buf.actions, out.actions),
+                             (buf.means, out.mean), (buf.log_probs, out.log_prob), (buf.values, out.value)):
+            field.index_copy_(0, t, value[None])
+        self._actions.copy_(out.actions)
+        self._omega_hat.copy_(out.omega_hat)
+        merged = self.moments.merge(Moments.of_batch(obs))
+        for mine, new in zip((self.moments.count, self.moments.mean, self.moments.m2),
+                             (merged.count, merged.mean, merged.m2)):
+            mine.copy_(new)
 
     def record(self, t: int, next_obs, reward, terminated, truncated, final_obs) -> None:
-        buf = self._buf
+        inputs = (next_obs, reward, terminated, truncated, final_obs)
+        if not self.graphed:
+            self._record_inputs = inputs
+            self._record_step()
+            return
+        # the graph reads inputs of its own: a seat's rows of the env's tensors may be a fresh
+        # tensor every step (an opponent pool's worlds), at an address the graph would not know
+        if not self._record_inputs:
+            self._record_inputs = tuple(torch.empty_like(x, memory_format=torch.contiguous_format) for x in inputs)
+        for mine, x in zip(self._record_inputs, inputs):
+            mine.copy_(x)
+        self._record_graph(self._graph_key())
+
+    def _record_step(self) -> None:
+        buf, t = self._buf, self._t
+        next_obs, reward, terminated, truncated, final_obs = self._record_inputs
         with torch.no_grad():
             # Computed for every env (no host sync to pick the truncated ones); GAE reads it
             # only where truncated.
-            buf.final_values[t].copy_(self.policy.value(final_obs))
-        buf.rewards[t].copy_(reward)
-        buf.terminated[t].copy_(terminated)
-        buf.truncated[t].copy_(truncated)
+            buf.final_values.index_copy_(0, t, self.policy.value(final_obs)[None])
+        buf.rewards.index_copy_(0, t, reward[None])
+        buf.terminated.index_copy_(0, t, terminated[None])
+        buf.truncated.index_copy_(0, t, truncated[None])
         reward_sum, episodes, ret_sum, len_sum, n_term, n_trunc = self._sums
         done = terminated | truncated
         done_f = done.to(torch.float32)
@@ -231,18 +274,28 @@ class Collector:
         n_trunc += (truncated & ~terminated).sum()
         self.ep_return *= 1.0 - done_f
         self.ep_length *= 1.0 - done_f
-        self.omega = self.policy.reset_state(self._omega_hat, done)
-        self.obs = next_obs
+        self.omega.copy_(self.policy.reset_state(self._omega_hat, done))
+        self.obs.copy_(next_obs)
+        t += 1
+
+    def _graph_key(self) -> tuple:
+        """Where the tensors a graphed half step reads live, beyond the collector's own: a graph is
+        recorded anew when one was replaced (another buffer, parameters loaded into new storage)."""
+        tensors = (*vars(self._buf).values(), *self.policy.parameters(), *self.policy.buffers())
+        return tuple((x.data_ptr(), x.shape, x.stride()) for x in tensors if isinstance(x, torch.Tensor))
 
     def finish(self) -> RolloutStats:
         buf = self._buf
         with torch.no_grad():
             buf.last_values.copy_(self.policy.value(self.obs))
         steps = buf.steps * buf.num_envs
-        return RolloutStats(self._sums[0], steps, *self._sums[1:])
+        sums = [s.clone() for s in self._sums]  # the next iteration's steps add into the live ones
+        return RolloutStats(sums[0], steps, *sums[1:])
 
     def take_moments(self) -> Moments:
-        m, self.moments = self.moments, Moments.zeros(self.env.obs_dim, self.device)
+        m = Moments(self.moments.count.clone(), self.moments.mean.clone(), self.moments.m2.clone())
+        for x in (self.moments.count, self.moments.mean, self.moments.m2):
+            x.zero_()
         return m
 
     def state_dict(self) -> dict[str, Any]:
@@ -256,10 +309,9 @@ class Collector:
         }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
-        d = self.device
-        self.obs = state["obs"].to(d).clone()
-        self.omega = state["omega"].to(d).clone()
-        self.ep_return = state["ep_return"].to(d).clone()
-        self.ep_length = state["ep_length"].to(d).clone()
+        """Loaded into the live tensors (a captured step keeps reading them)."""
+        for name in ("obs", "omega", "ep_return", "ep_length"):
+            getattr(self, name).copy_(state[name])
         self.generator.set_state(state["generator"].cpu())
-        self.moments = Moments(*(x.to(d).clone() for x in state["moments"]))
+        for mine, saved in zip((self.moments.count, self.moments.mean, self.moments.m2), state["moments"]):
+            mine.copy_(saved)
