@@ -126,8 +126,17 @@ case ${1:-} in
       --set ppo.cuda_graph=false --set ppo.tf32=false 2>/dev/null | sed 's/^{/{"update": "eager fp32", /' \
       | tee "$OUT/bench_train_eager.jsonl"
     echo "bench-compare took $(( SECONDS - t0 )) s" ;;
+  graphs)  # the rollout's graphs (issue 17): checked, then --train with and without the env's graph, then 8192 rows
+    t0=$SECONDS; left() { echo $(( ${BUDGET_S:-560} - (SECONDS - t0) )); }
+    timeout 150 python3 -m tests.test_cuda_graph > "$OUT/cuda_graph_test.txt" 2>&1; echo "cuda graph test rc $?"; tail -5 "$OUT/cuda_graph_test.txt"
+    timeout $(( $(left) < 220 ? $(left) : 220 )) $W bench --train --worlds 4096 --iterations 3 --json --profile "$OUT/profile.txt" \
+      2>"$OUT/bench_train.err" | tee "$OUT/bench_train.jsonl"; tail -3 "$OUT/bench_train.err"
+    [ "$(left)" -gt 150 ] && timeout $(( $(left) < 200 ? $(left) : 200 )) $W bench --train --worlds 4096 --iterations 3 --json \
+      --set sim.graph=false 2>/dev/null | sed 's/^{/{"env_graph": false, /' | tee -a "$OUT/bench_train.jsonl"
+    [ "$(left)" -gt 60 ] && timeout $(left) $W bench --sport boxing --worlds 8192 --json 2>/dev/null | tee "$OUT/bench_8192.jsonl"
+    echo "graphs took $(( SECONDS - t0 )) s" ;;
   pretrain-both)
     train pretrain boxing pre_boxing "${PRE_MIN:-3}" --motion .data/boxing_cmu.npz --config $PRE
     train pretrain fencing pre_fencing "${PRE_MIN2:-2.5}" --config $PRE ;;
-  *) echo "usage: $0 first|second|third|pretrain-both|pre-pair|transfer-pair|transfer-bouts|all-short|solo-ratio|bouts|bench-settings|bench-default|bench-compare"; exit 2 ;;
+  *) echo "usage: $0 first|second|third|pretrain-both|pre-pair|transfer-pair|transfer-bouts|all-short|solo-ratio|bouts|bench-settings|bench-default|bench-compare|graphs"; exit 2 ;;
 esac

@@ -175,9 +175,48 @@ def test_the_schedule_switches_a_graphed_learner():
     assert all(float(tr.ppo.optimizer.state[p]["exp_avg"].abs().sum()) > 0 for p in tr.policy.decoder.parameters())
 
 
+@cuda_only
+def test_graphed_rollout_matches_eager():
+    """The collector's graphed policy and bookkeeping steps (tests/test_rollout_graph.py emulates
+    them on the CPU) collect what eager collection does, on a real GPU."""
+    from warpduel.learn.rollout import _FIELDS
+
+    eager, graphed = _trainer(False, "cuda:0"), _trainer(False, "cuda:0")
+    graphed.collector.graphed = True  # graphed rollout, eager update: the buffers can be compared
+    for _ in range(2):
+        eager.train_iteration(), graphed.train_iteration()
+        for name in _FIELDS:
+            a, b = getattr(eager.buffer, name), getattr(graphed.buffer, name)
+            assert torch.equal(a, b) if a.dtype == torch.bool else torch.allclose(a, b, atol=1e-6, rtol=1e-5), name
+    assert graphed.collector._act_graph.captures == 1 and graphed.collector._record_graph.captures == 1
+
+
+@cuda_only
+def test_captured_env_step_matches_eager():
+    """An env's whole step as one CUDA graph (physics and env kernels; tests/test_env_graph.py on the
+    CPU) against the eager step, with episodes ending inside the replays."""
+    from tests.env_cases import boxing, imitation, rollout
+    from warpduel.config import SimConfig
+
+    for make in (imitation, boxing):
+        runs = []
+        for graph in (False, True):
+            env = make(SimConfig(graph=graph), device="cuda:0")
+            runs.append((env, rollout(env, 7)[0]))
+        (eager, want), (graphed, got) = runs
+        assert graphed._captured.captures == 1, make.__name__
+        for i, (a, b) in enumerate(zip(want, got)):
+            for x, y in zip(a, b):
+                x, y = x.cpu(), y.cpu()
+                assert torch.equal(x, y) if x.dtype == torch.bool else torch.allclose(x, y, atol=1e-4, rtol=1e-4), \
+                    (make.__name__, i)
+
+
 if __name__ == "__main__":
     test_device_lr_rule_is_the_host_rule()  # (the fallback test needs pytest's monkeypatch)
     test_graphed_update_matches_eager_and_resumes_on_the_cpu()
     test_freezing_the_decoder_recaptures()
     test_the_schedule_switches_a_graphed_learner()
+    test_graphed_rollout_matches_eager()
+    test_captured_env_step_matches_eager()
     print("cuda graph tests passed")

@@ -4,52 +4,20 @@ Checked on the CPU, where Warp captures too when the physics runs on MuJoCo-Warp
 
 from __future__ import annotations
 
-import dataclasses
-
 import pytest
 import torch
 
-from tests.test_imitation_env import _standing_clip
+from tests.env_cases import boxing, fencing, imitation, rollout
 from warpduel.config import SimConfig
-from warpduel.envs.boxing import BoxingEnv
-from warpduel.envs.competition_config import BoxingConfig, FencingConfig
-from warpduel.envs.fencing import FencingEnv
-from warpduel.envs.imitation import ImitationConfig, ImitationEnv
 
 
-def _imitation(sim):
-    return ImitationEnv([_standing_clip(60.0)], "boxing", num_envs=3, device="cpu", seed=3, sim=sim,
-                        config=ImitationConfig(horizon=4))
-
-
-def _boxing(sim):
-    return BoxingEnv(num_envs=2, device="cpu", seed=1, sim=sim, config=dataclasses.replace(BoxingConfig(), match_s=0.1))
-
-
-def _fencing(sim):
-    return FencingEnv(num_envs=2, device="cpu", seed=2, sim=sim, config=dataclasses.replace(FencingConfig(), bout_s=0.1))
-
-
-def _rollout(env, steps: int, load_at: int | None = None):
-    env.reset()
-    g = torch.Generator().manual_seed(0)
-    shape = env.actions_t.shape
-    rows, saved = [], None
-    for i in range(steps):
-        if i == load_at:
-            saved = env.state_dict()
-        obs, reward, term, trunc, info = env.step(torch.randn(shape, generator=g) * 0.5)
-        rows.append([x.clone() for x in (obs, reward, term, trunc, info["final_obs"])])
-    return rows, saved
-
-
-@pytest.mark.parametrize("make", [_imitation, _boxing, _fencing], ids=["imitation", "boxing", "fencing"])
+@pytest.mark.parametrize("make", [imitation, boxing, fencing], ids=["imitation", "boxing", "fencing"])
 def test_the_captured_step_is_the_eager_step(make):
     eager = make(SimConfig(cpu_solver="mujoco-warp", graph=False))
     graphed = make(SimConfig(cpu_solver="mujoco-warp"))
     steps = 7
-    want, state = _rollout(eager, steps, load_at=3)
-    got, _ = _rollout(graphed, steps)
+    want, state = rollout(eager, steps, load_at=3)
+    got, _ = rollout(graphed, steps)
     assert eager._captured.captures == 0 and graphed._captured.captures == 1
     assert sum(int((r[2] | r[3]).sum()) for r in got) >= 2  # episodes ended and restarted in the replays
     for i, (a, b) in enumerate(zip(want, got)):
@@ -67,7 +35,7 @@ def test_the_captured_step_is_the_eager_step(make):
 
 
 def test_the_default_cpu_physics_is_not_captured():
-    env = _boxing(SimConfig())  # MuJoCo's C library, stepped from Python
+    env = boxing(SimConfig())  # MuJoCo's C library, stepped from Python
     env.reset()
     for _ in range(3):
         env.step(torch.zeros(env.actions_t.shape))

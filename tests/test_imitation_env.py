@@ -7,24 +7,10 @@ import pytest
 import torch
 import warp as wp
 
+from tests.env_cases import standing_clip as _standing_clip
 from warpduel.envs.imitation import ImitationConfig, ImitationEnv
-from warpduel.motion.clip import Clip
 
 ENVS = 4
-
-
-def _standing_clip(seconds: float = 3.0) -> Clip:
-    """A still standing reference in the rest pose (root at the rest height)."""
-    from warpduel.skeleton import ROOT_HEIGHT
-
-    frames = int(seconds * 30)
-    q = np.zeros((frames, 58), np.float32)
-    q[:, 2] = ROOT_HEIGHT - 0.005
-    q[:, 6] = 1.0
-    joints = ("lhip", "lknee", "lankle", "lowerback", "upperback", "chest", "lclavicle", "lshoulder", "lelbow",
-              "lowerneck", "upperneck", "rclavicle", "rshoulder", "relbow", "rhip", "rknee", "rankle")
-    return Clip(name="stand", fps=30.0, joint_q=q, joint_qd=np.zeros((frames, 57), np.float32),
-                joint_names=joints, source="test")
 
 
 @pytest.fixture(scope="module")
