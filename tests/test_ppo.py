@@ -166,6 +166,20 @@ def test_update_options_and_frozen_decoder():
     assert tr.policy.obs_norm.count.min() == 2 * 16 * 20  # two iterations of inputs merged
 
 
+def test_the_cpu_steps_fused_adam_and_saves_it_portably():
+    """The CPU update steps torch's fused Adam; a checkpoint says nothing of it (a GPU learner loads
+    it into its own Adam), and a state saved unfused is stepped fused once loaded."""
+    tr = toy_trainer(num_envs=16, ppo=dataclasses.replace(TOY_PPO, epochs=1, steps_per_env=8))
+    assert tr.ppo.optimizer.param_groups[0]["fused"] is True
+    tr.train_iteration()
+    state = tr.ppo.state_dict()
+    assert all(g["fused"] is None and g["capturable"] is False for g in state["optimizer"]["param_groups"])
+    other = toy_trainer(num_envs=16, ppo=dataclasses.replace(TOY_PPO, epochs=1, steps_per_env=8))
+    other.ppo.load_state_dict(state)
+    assert other.ppo.optimizer.param_groups[0]["fused"] is True
+    other.train_iteration()  # the loaded moments and step counts work with the fused kernel
+
+
 def test_reported_kl_is_the_exact_gaussian_kl():
     """approx_kl is KL(old‖new) of the action Gaussians, so tail samples cannot blow it up."""
     from warpduel.learn.ppo import gaussian_kl

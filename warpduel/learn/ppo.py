@@ -69,8 +69,11 @@ class PPO:
             torch.backends.cuda.matmul.allow_tf32 = cfg.tf32
             torch.backends.cudnn.allow_tf32 = cfg.tf32
         self._lr_t = torch.tensor(float(cfg.lr), device=device) if self.graphed else None
+        # On the CPU, torch's fused Adam: one vectorised kernel per parameter instead of ~10 passes
+        # of elementwise ops (3-4x faster per step for these 1-2M-parameter policies).
+        self.fused = device.type == "cpu"
         self.optimizer = torch.optim.Adam(policy.parameters(), lr=self._lr_t if self.graphed else cfg.lr,
-                                          eps=cfg.adam_eps, capturable=self.graphed)
+                                          eps=cfg.adam_eps, capturable=self.graphed, fused=self.fused or None)
         self._graph = GraphedStep(self._static_step, lambda: self.optimizer.zero_grad(set_to_none=True))
         self._phase: str | None = None  # the transfer phase being trained, and the lr each one ended at
         self._phase_lr: dict[str, float] = {}
@@ -324,15 +327,17 @@ class PPO:
         opt = self.optimizer.state_dict()
         opt = {"state": {i: {k: (v.detach().cpu() if k == "step" else v) for k, v in st.items()}
                          for i, st in opt["state"].items()},
-               "param_groups": [{**g, "lr": float(g["lr"]), "capturable": False} for g in opt["param_groups"]]}
+               "param_groups": [{**g, "lr": float(g["lr"]), "capturable": False, "fused": None}
+                                for g in opt["param_groups"]]}
         return {"optimizer": opt, "generator": self.generator.get_state(), "lr": self.lr, "phase": self._phase,
                 "phase_lr": dict(self._phase_lr)}
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         if "optimizer" in state:
             self.optimizer.load_state_dict(state["optimizer"])
-            for g in self.optimizer.param_groups:
+            for g in self.optimizer.param_groups:  # how this learner steps, not how the saving one did
                 g["capturable"] = self.graphed
+                g["fused"] = self.fused or None
             for st in self.optimizer.state.values():
                 if "step" in st:  # capturable Adam keeps it on the parameters' device, eager on the CPU
                     device = st["exp_avg"].device if self.graphed else "cpu"
