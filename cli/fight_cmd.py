@@ -76,6 +76,9 @@ def fight_command(
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object per bout."),
     mixed_physics: bool = typer.Option(False, "--mixed-physics", help="Play players that learnt under different "
                                        "physics settings anyway (under red's); refused otherwise."),
+    explore: bool = typer.Option(False, "--explore", help="Players sample their actions with the exploration "
+                                 "noise they trained with (seeded by --seed) instead of playing their mean "
+                                 "action: how they played in training."),
 ) -> None:
     """Run bouts between two players; print the scoreboard, optionally export USD and a preview."""
     from warpduel.bout import bout_recording, check_duration, check_sport, competition_config, run_bouts
@@ -112,7 +115,7 @@ def fight_command(
     with _bout_progress(f"{sport}: {bouts} bout(s)", duration, enabled=not as_json) as on_step:
         result = run_bouts(sport, players, [(0, 1)] * bouts, duration=duration, seed=seed, device=device,
                            record=export is not None or preview is not None, on_step=on_step,
-                           start_distance=start_distance, mixed_physics=mixed_physics)
+                           start_distance=start_distance, mixed_physics=mixed_physics, explore=explore)
     written = []
     if export is not None and export.suffix.lower() == ".bvh":
         from warpduel.export.bvh_bout import write_bout_bvh

@@ -283,6 +283,23 @@ def test_bad_input_one_line(tmp_path, capsys):
     assert "Traceback" not in err and not out.exists()
 
 
+def test_exploring_players_sample_their_noise_reproducibly():
+    """--explore: actions drawn with the players' exploration noise, from --seed: the same seed
+    replays the same bout, and the bout is not the mean-action one."""
+    from warpduel.bout import shipped_policy
+
+    players = [load_player(str(shipped_policy("fencing", side)), "fencing") for side in ("red", "blue")]
+
+    def frames(explore: bool, seed: int = 4) -> np.ndarray:
+        run = run_bouts("fencing", players, [(0, 1)], duration=0.3, seed=seed, record=True, explore=explore)
+        return run.recording.body_q
+
+    a, b = frames(True), frames(True)
+    assert np.array_equal(a, b)
+    assert not np.allclose(a[-1], frames(False)[-1], atol=1e-4)
+    assert not np.allclose(a[-1], frames(True, seed=5)[-1], atol=1e-4)
+
+
 def test_start_distance_drills_start_closer():
     random = load_player("random", "fencing")
     run = run_bouts("fencing", [random, random], [(0, 1)] * 2, duration=0.1, seed=2, start_distance=1.5)

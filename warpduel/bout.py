@@ -216,11 +216,12 @@ def competition_config(sport: str, duration: float, start_distance: float | None
 def run_bouts(sport: str, players: list[Player], pairs: list[tuple[int, int]], *, duration: float | None = None,
               seed: int = 0, device: str = "cpu", record: bool = False, env=None,
               on_step: Callable[[float], None] | None = None, start_distance: float | None = None,
-              mixed_physics: bool = False) -> RunResult:
+              mixed_physics: bool = False, explore: bool = False) -> RunResult:
     """Play ``len(pairs)`` bouts in parallel worlds; see the module docstring. ``on_step(seconds)``
     is called after every control step with the simulated time (progress bars);
     ``start_distance`` (m) replaces the official one (drills). The worlds simulate the physics the
-    players learnt under (see :func:`players_physics`)."""
+    players learnt under (see :func:`players_physics`). ``explore``: players sample their actions
+    with the exploration noise they trained with (seeded), instead of playing their mean action."""
     from warpduel.envs.factory import make_competition_env
 
     check_sport(sport)
@@ -251,12 +252,13 @@ def run_bouts(sport: str, players: list[Player], pairs: list[tuple[int, int]], *
 
     env.auto_reset = False  # keep each finished bout's last state (see the frame recording below)
     try:
-        return _play(env, sport, players, pairs, groups, duration, seed, record, dev, gen, max_steps, on_step)
+        return _play(env, sport, players, pairs, groups, duration, seed, record, dev, gen, max_steps, on_step, explore)
     finally:
         env.auto_reset = True
 
 
-def _play(env, sport, players, pairs, groups, duration, seed, record, dev, gen, max_steps, on_step) -> RunResult:
+def _play(env, sport, players, pairs, groups, duration, seed, record, dev, gen, max_steps, on_step,
+          explore: bool = False) -> RunResult:
     E = len(pairs)
     world = env.world
     obs = env.reset()
@@ -285,7 +287,7 @@ def _play(env, sport, players, pairs, groups, duration, seed, record, dev, gen, 
                 a = torch.randn((len(idx), action_dim), generator=gen, device=dev) * RANDOM_ACTION_STD
                 a = a.clamp(-1.0, 1.0)
             else:
-                out = policy.act(o, state, deterministic=True)
+                out = policy.act(o, state, generator=gen, deterministic=not explore)
                 a, g[3] = out.actions, out.omega_hat
             actions[idx, side] = a
         obs, _, term, trunc, info = env.step(actions)
