@@ -287,7 +287,7 @@ def _play(env, sport, players, pairs, groups, duration, seed, record, dev, gen, 
                 a = torch.randn((len(idx), action_dim), generator=gen, device=dev) * RANDOM_ACTION_STD
                 a = a.clamp(-1.0, 1.0)
             else:
-                out = policy.act(o, state, generator=gen, deterministic=not explore)
+                out = policy.act(o, state, generator=gen) if explore else policy.act(o, state, deterministic=True)
                 a, g[3] = out.actions, out.omega_hat
             actions[idx, side] = a
         obs, _, term, trunc, info = env.step(actions)
