@@ -126,9 +126,9 @@ case ${1:-} in
       --set ppo.cuda_graph=false --set ppo.tf32=false 2>/dev/null | sed 's/^{/{"update": "eager fp32", /' \
       | tee "$OUT/bench_train_eager.jsonl"
     echo "bench-compare took $(( SECONDS - t0 )) s" ;;
-  graphs)  # the rollout's graphs (issue 17): checked, then --train with and without the env's graph, then 8192 rows
+  graphs)  # the rollout's graphs (issue 17): checked (~200 s: the envs compile for the GPU), then --train with and without the env's graph, then 8192 rows
     t0=$SECONDS; left() { echo $(( ${BUDGET_S:-560} - (SECONDS - t0) )); }
-    PYTHONPATH=$PYTHONPATH:. timeout 150 python3 -P -m tests.test_cuda_graph > "$OUT/cuda_graph_test.txt" 2>&1; echo "cuda graph test rc $?"; tail -5 "$OUT/cuda_graph_test.txt"
+    PYTHONPATH=$PYTHONPATH:. timeout 300 python3 -P -m tests.test_cuda_graph > "$OUT/cuda_graph_test.txt" 2>&1; echo "cuda graph test rc $?"; tail -5 "$OUT/cuda_graph_test.txt"
     timeout $(( $(left) < 220 ? $(left) : 220 )) $W bench --train --worlds 4096 --iterations 3 --json --profile "$OUT/profile.txt" \
       2>"$OUT/bench_train.err" | tee "$OUT/bench_train.jsonl"; tail -3 "$OUT/bench_train.err"
     [ "$(left)" -gt 150 ] && timeout $(( $(left) < 200 ? $(left) : 200 )) $W bench --train --worlds 4096 --iterations 3 --json \
