@@ -210,6 +210,9 @@ class Collector:
     # collectors (one per seat) around a single env step.
     def begin(self, buf: RolloutBuffer) -> None:
         self._buf = buf
+        # parameters and buffers are replaced, if ever, between iterations (a checkpoint loaded):
+        # where they live is read once per iteration, not at every half step
+        self._key = self._graph_key() if self.graphed else None
         self._t.zero_()
         for s in self._sums:
             s.zero_()
@@ -219,7 +222,7 @@ class Collector:
         # drawn outside the graph, from the collector's own generator: the same draws either way
         torch.randn(self._noise.shape, generator=self.generator, device=self.device, out=self._noise)
         if self.graphed:
-            self._act_graph(self._graph_key())
+            self._act_graph(self._key)
         else:
             self._act_step()
         return self._actions
@@ -249,7 +252,7 @@ class Collector:
             self._record_inputs = tuple(torch.empty_like(x, memory_format=torch.contiguous_format) for x in inputs)
         for mine, x in zip(self._record_inputs, inputs):
             mine.copy_(x)
-        self._record_graph(self._graph_key())
+        self._record_graph(self._key)
 
     def _record_step(self) -> None:
         buf, t = self._buf, self._t
