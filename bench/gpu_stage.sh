@@ -3,6 +3,7 @@
 # resumes what the previous stage left in /tmp/runs (kept while the machine stays warm).
 #   bash bench/gpu_stage.sh first|second|third|pretrain-both      results → $OUT
 #   bash bench/gpu_stage.sh pre-pair | transfer-pair | solo-ratio | bouts     both sports side by side on one GPU
+#   SPORT=boxing TR_MIN=8 bash bench/gpu_stage.sh transfer-one                one sport's transfer alone
 # The *-pair stages train boxing and fencing as two processes at once: a run of 4096 worlds leaves
 # the GPU partly idle between kernel launches, so two runs share it well (samples/s of each run is
 # then lower than alone; `solo-ratio` measures one run alone against `bench` in the same call).
@@ -84,6 +85,9 @@ case ${1:-} in
     train transfer fencing tr_fencing "${TR_MIN:-5}" --from "$(src pre_fencing)" --config $TR --pool-size 4 \
       --set fencing.start_distance_range=2.0 > "$OUT/tf.txt" &
     wait; cat "$OUT/tb.txt" "$OUT/tf.txt"; rm -f "$OUT/tb.txt" "$OUT/tf.txt" ;;
+  transfer-one)  # one sport alone (SPORT, default boxing): a run alone gets ~2.4x the samples/s it gets in a pair
+    sp=${SPORT:-boxing}; KEYS=red/reward_mean,blue/reward_mean train transfer "$sp" "tr_$sp" "${TR_MIN:-8}" \
+      --from "$(src pre_$sp)" --config $TR --pool-size 4 ;;
   transfer-bouts)  # transfer-pair, then the bouts stage on its players
     bash "$0" transfer-pair; bash "$0" bouts ;;
   all-short)  # everything in one call when device time is short: pre-pair, transfer-pair, bouts
@@ -138,5 +142,5 @@ case ${1:-} in
   pretrain-both)
     train pretrain boxing pre_boxing "${PRE_MIN:-3}" --motion .data/boxing_cmu.npz --config $PRE
     train pretrain fencing pre_fencing "${PRE_MIN2:-2.5}" --config $PRE ;;
-  *) echo "usage: $0 first|second|third|pretrain-both|pre-pair|transfer-pair|transfer-bouts|all-short|solo-ratio|bouts|bench-settings|bench-default|bench-compare|graphs"; exit 2 ;;
+  *) echo "usage: $0 first|second|third|pretrain-both|pre-pair|transfer-pair|transfer-one|transfer-bouts|all-short|solo-ratio|bouts|bench-settings|bench-default|bench-compare|graphs"; exit 2 ;;
 esac
