@@ -89,13 +89,13 @@ def test_a_step_that_cannot_be_captured_runs_eagerly(monkeypatch):
     assert calls == ["step"] * 3 + ["zero_grad", "capture", "zero_grad", "step", "step", "step"] and g.failed
 
 
-def _trainer(graphed: bool, device: str, seed: int = 0) -> Trainer:
+def _trainer(graphed: bool, device: str, seed: int = 0, **ppo) -> Trainer:
     from tests.toy_env import ToyConfig, ToyReachEnv
 
     torch.manual_seed(seed)
     env = ToyReachEnv(ToyConfig(num_envs=64, seed=seed), device=device)
     policy = Policy(env.obs_dim, POLICY).to(device)
-    return Trainer(env, policy, dataclasses.replace(PPO_CFG, cuda_graph=graphed), seed=seed)
+    return Trainer(env, policy, dataclasses.replace(PPO_CFG, cuda_graph=graphed, **ppo), seed=seed)
 
 
 class _RunEachTime(GraphedStep):
@@ -192,6 +192,22 @@ def test_graphed_rollout_matches_eager():
 
 
 @cuda_only
+def test_the_overlapped_update_on_its_side_stream_matches_one_stream():
+    """ppo.overlap_update, graphed: the update queued on a side stream beside the rollout computes
+    what the same schedule computes on one stream (tests/test_overlap.py checks the schedule on the CPU)."""
+    side, one = (_trainer(True, "cuda:0", seed=3, overlap_update=True) for _ in range(2))
+    assert side.pipeline.side.stream is not None
+    one.pipeline.side.stream = None
+    for _ in range(4):
+        m_s, m_o = side.train_iteration(), one.train_iteration()
+    for k in ("policy_loss", "value_loss", "approx_kl", "episode_return"):
+        assert abs(m_s[k] - m_o[k]) <= 1e-5 * max(1.0, abs(m_o[k])), (k, m_s[k], m_o[k])
+    for (name, a), b in zip(one.policy.state_dict().items(), side.policy.state_dict().values()):
+        assert torch.allclose(a, b, atol=1e-6, rtol=1e-5), name
+    assert side.ppo._graph.captures == 1 and side.collector._act_graph.captures == 1
+
+
+@cuda_only
 def test_captured_env_step_matches_eager():
     """An env's whole step as one CUDA graph (physics and env kernels; tests/test_env_graph.py on the
     CPU) against the eager step, with episodes ending inside the replays."""
@@ -218,5 +234,6 @@ if __name__ == "__main__":
     test_freezing_the_decoder_recaptures()
     test_the_schedule_switches_a_graphed_learner()
     test_graphed_rollout_matches_eager()
+    test_the_overlapped_update_on_its_side_stream_matches_one_stream()
     test_captured_env_step_matches_eager()
     print("cuda graph tests passed")

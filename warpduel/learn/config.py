@@ -51,6 +51,9 @@ class PPOConfig:
     # transition's bookkeeping) replayed as one CUDA graph, and TF32 tensor cores for float32 matmuls.
     cuda_graph: bool = True
     tf32: bool = True
+    # A learning change, off by default (docs/training.md#overlapped-update): each iteration's update
+    # learns from the previous iteration's samples while this iteration's rollout runs beside it.
+    overlap_update: bool = False
 
     def samples_per_iter(self, num_envs: int, world_size: int = 1) -> int:
         """Samples one iteration collects on all ranks together."""

@@ -15,6 +15,8 @@ with the same statistics the update uses (the ratio is exactly 1 before the firs
 
 from __future__ import annotations
 
+import copy
+import math
 import time
 
 from typing import Any
@@ -29,6 +31,7 @@ from warpduel.learn.config import PPOConfig
 from warpduel.learn.cuda_graph import GraphedStep, gather_into, static_like
 from warpduel.learn.distributed import Communicator, rank_seed
 from warpduel.learn.normalizer import Moments
+from warpduel.learn.overlap import Pipeline, copy_module_
 from warpduel.learn.rollout import Collector, RolloutBuffer, VecEnv, compute_gae, summarize
 
 
@@ -154,6 +157,12 @@ class PPO:
 
     def update(self, buf: RolloutBuffer, obs_moments: Moments | None = None) -> dict[str, float]:
         """PPO epochs on ``buf``, then merge ``obs_moments`` (this rank's) into the normaliser."""
+        return self.finish_update(self.begin_update(buf, obs_moments))
+
+    def begin_update(self, buf: RolloutBuffer, obs_moments: Moments | None = None) -> dict[str, Any]:
+        """Queue the update's device work (GAE, every minibatch step) without a host sync, so that
+        on a GPU the host can go on to queue a rollout beside it (``ppo.overlap_update``);
+        :meth:`finish_update` waits for it, checks it and returns its metrics."""
         cfg, comm, policy = self.cfg, self.comm, self.policy
         adv, ret = compute_gae(
             buf.rewards, buf.values, buf.terminated, buf.truncated, buf.final_values, buf.last_values,
@@ -174,6 +183,8 @@ class PPO:
             "adv": buf.flat(adv),
             "ret": buf.flat(ret),
         }
+        if cfg.overlap_update:
+            self._decouple(data)
         n_local = data["adv"].shape[0]
         device = data["adv"].device
         comm.assert_same(n_local, "samples per rank", device)
@@ -182,9 +193,10 @@ class PPO:
         n_steps = 0
         old_log_std = policy.log_std.detach().clone()  # the σ the buffer's actions were drawn with
         policy.train()
-        # every epoch's index sets drawn first and moved in one copy (a pageable copy waits for the
-        # GPU's queue: once per update, not once per epoch)
-        epochs = torch.stack([self._minibatches(n_local, "cpu") for _ in range(cfg.epochs)]).to(device)
+        # every epoch's index sets drawn first and moved in one copy; from pinned memory on a GPU,
+        # so the host does not wait for the work queued before it
+        epochs = torch.stack([self._minibatches(n_local, "cpu") for _ in range(cfg.epochs)])
+        epochs = epochs.pin_memory().to(device, non_blocking=True) if device.type == "cuda" else epochs.to(device)
         # device accumulators (no sync per step); a graph replays into its own
         if self.graphed:
             sums = self._prepare_graph(data, epochs.shape[-1], old_log_std)
@@ -201,14 +213,36 @@ class PPO:
                     self._step(mb, old_log_std, sums, params, groups)
                 n_steps += 1
         policy.eval()
-        self._check_finite(sums, params)
+        return {"sums": sums, "params": params, "n_steps": n_steps, "ret": data["ret"], "values": data["values"],
+                "obs_moments": obs_moments}
+
+    def _decouple(self, data: dict[str, torch.Tensor]) -> None:
+        """Samples drawn by an older policy than the one this update starts from (overlapped
+        update): the decoupled PPO objective (Hilton et al. 2021, "Batch size-invariance for policy
+        optimization") clips the ratio to the update's starting (proximal) policy, and weighs each
+        sample by prox/behaviour, truncated at ``WEIGHT_MAX`` (as V-trace truncates its ρ at 1). Without
+        it the surrogate's clip is centred on the behaviour policy, which the update's start is
+        already away from: the toy task learnt at about half the rate (docs/training.md#overlapped-update)."""
+        with torch.no_grad():
+            prox = self.policy.evaluate(data["obs"], data["omega_prev"], data["actions"])
+            data["weights"] = torch.exp(torch.clamp(prox.log_prob - data["log_probs"], max=math.log(self.WEIGHT_MAX)))
+            data["log_probs"], data["means"] = prox.log_prob, prox.mean
+
+    WEIGHT_MAX = 1.0
+
+    def finish_update(self, pending: dict[str, Any]) -> dict[str, float]:
+        """The rest of :meth:`begin_update`'s update: the finite check, the normaliser's new
+        statistics and the metrics (host syncs)."""
+        cfg, comm, policy = self.cfg, self.comm, self.policy
+        sums, n_steps, obs_moments = pending["sums"], pending["n_steps"], pending["obs_moments"]
+        self._check_finite(sums, pending["params"])
         if obs_moments is not None and getattr(policy, "obs_norm", None) is not None:
             policy.obs_norm.update(comm.all_reduce_moments(obs_moments))
         m = (sums / max(n_steps, 1)).tolist()
-        ret_flat = data["ret"]
+        ret_flat = pending["ret"]
         with torch.no_grad():
             var_ret = comm.batch_mean_var(ret_flat)[1]
-            var_res = comm.batch_mean_var(ret_flat - data["values"])[1]
+            var_res = comm.batch_mean_var(ret_flat - pending["values"])[1]
             explained = float(1.0 - var_res / var_ret) if float(var_ret) > 0 else float("nan")
         local = dict(zip(("policy_loss", "value_loss", "entropy", "approx_kl", "clip_frac", "grad_norm"), m))
         metrics = comm.reduce_metrics(local)
@@ -239,6 +273,8 @@ class PPO:
         log_ratio = out.log_prob - mb["log_probs"]
         ratio = torch.exp(log_ratio)
         surr = torch.minimum(ratio * mb["adv"], torch.clamp(ratio, 1 - cfg.clip, 1 + cfg.clip) * mb["adv"])
+        if "weights" in mb:  # decoupled: the ratio is to the proximal policy (see _decouple)
+            surr = surr * mb["weights"]
         policy_loss = -surr.mean()
         # in the critic's own units: returns / value_scale (1 without ppo.value_norm)
         scale = policy.value_scale
@@ -392,8 +428,12 @@ class Trainer:
         self.buffer = RolloutBuffer(
             cfg.steps_per_env, env.num_envs, env.obs_dim, env.action_dim, policy.cfg.num_experts, torch.device(env.device)
         )
-        self.collector = Collector(env, policy, seed=rank_seed(seed, self.comm.rank), graph=cfg.cuda_graph)
+        # ppo.overlap_update: the collector acts with a copy of the policy while the update changes
+        # the policy itself (warpduel/learn/overlap.py)
+        self.behaviour = copy.deepcopy(policy) if cfg.overlap_update else policy
+        self.collector = Collector(env, self.behaviour, seed=rank_seed(seed, self.comm.rank), graph=cfg.cuda_graph)
         self.ppo = PPO(policy, cfg, self.comm, seed=seed)
+        self.pipeline = Pipeline(self.ppo, self.buffer, torch.device(env.device)) if cfg.overlap_update else None
         self.iteration = 0
 
     def set_lr(self, lr: float) -> None:
@@ -406,9 +446,18 @@ class Trainer:
 
     def train_iteration(self) -> dict[str, float]:
         with phase_timer(self.env.device) as lap:
-            stats = self.collector.collect(self.buffer)
-            lap("collect_s")
-            metrics = self.learn(stats)
+            if self.pipeline is None:
+                stats = self.collector.collect(self.buffer)
+                lap("collect_s")
+                metrics = self.learn(stats)
+            else:  # the last iteration's samples learnt beside this rollout: collect_s includes that update
+                self.sync_behaviour()
+                self.start_update()
+                stats = self.collector.collect(self.buffer)
+                lap("collect_s")
+                metrics = self.finish_update() or {}
+                self.hand_over()
+                metrics.update(self.rollout_metrics(stats))
             lap("update_s")
         metrics.update(lap.times)
         self.iteration += 1
@@ -419,8 +468,36 @@ class Trainer:
         """PPO on the filled buffer; with the rollout's episode statistics ``stats`` (all ranks)."""
         with cpu_threads.for_update(self.env.device):
             metrics = self.ppo.update(self.buffer, self.collector.take_moments())
-        metrics.update(summarize(self.comm.reduce_metrics({}, sums=stats.as_sums())))
+        metrics.update(self.rollout_metrics(stats))
         return metrics
+
+    def rollout_metrics(self, stats) -> dict[str, float]:
+        return summarize(self.comm.reduce_metrics({}, sums=stats.as_sums()))
+
+    # ppo.overlap_update (warpduel/learn/overlap.py): the steps of an iteration, for the two-player trainer too
+    def sync_behaviour(self) -> None:
+        """The collector's policy ← the learner's (no update in flight)."""
+        if self.behaviour is not self.policy:
+            copy_module_(self.behaviour, self.policy)
+
+    def start_update(self, before=lambda: None, after=lambda: None) -> bool:
+        with cpu_threads.for_update(self.env.device):
+            return self.pipeline.start(before, after)
+
+    def finish_update(self) -> dict[str, float] | None:
+        with cpu_threads.for_update(self.env.device):
+            return self.pipeline.finish()
+
+    def hand_over(self, tag: Any = None) -> None:
+        """The samples just collected wait for the next iteration's update."""
+        self.pipeline.hand_over(self.buffer, self.collector.take_moments(), tag)
+
+    def flush(self, before=lambda: None, after=lambda: None) -> None:
+        """Learn from the samples still waiting (a checkpoint keeps none pending)."""
+        if self.pipeline is not None:
+            with cpu_threads.for_update(self.env.device):
+                self.pipeline.flush(before, after)
+            self.sync_behaviour()
 
     def parts(self) -> dict[str, Any]:
         """The stateful pieces a checkpoint stores (the env only if it can save its state)."""
@@ -435,6 +512,7 @@ class Trainer:
         Under DD-PPO the learner state (policy, optimiser, normaliser) is identical on every rank
         but the collector and env state are not: either every rank saves to its own path (exact
         resume) or rank 0 saves and all ranks resume with ``load(path, learner_only=True)``."""
+        self.flush()
         return save_checkpoint(path, self.parts(), iteration=self.iteration, config=config)
 
     def load(self, path, *, learner_only: bool = False, restore_rng: bool | None = None) -> dict[str, Any]:
@@ -450,4 +528,7 @@ class Trainer:
         # tensors to its device.
         payload = load_checkpoint(path, parts, restore_rng_state=restore_rng)
         self.iteration = payload["iteration"]
+        if self.pipeline is not None:
+            self.pipeline.discard()
+        self.sync_behaviour()
         return payload

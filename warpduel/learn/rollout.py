@@ -90,6 +90,17 @@ class RolloutBuffer:
             setattr(out, name, torch.cat([getattr(b, name) for b in buffers], dim=1 if name != "last_values" else 0))
         return out
 
+    def empty_like(self) -> RolloutBuffer:
+        out = RolloutBuffer.__new__(RolloutBuffer)
+        for name in (*_FIELDS, "last_values"):
+            setattr(out, name, torch.empty_like(getattr(self, name)))
+        return out
+
+    def copy_(self, other: RolloutBuffer) -> None:
+        """Every field ← ``other``'s, in place."""
+        for name in (*_FIELDS, "last_values"):
+            getattr(self, name).copy_(getattr(other, name))
+
     def flat(self, x: torch.Tensor) -> torch.Tensor:
         """(T, E, ...) → (E·T, ...) env-major."""
         return x.transpose(0, 1).reshape(-1, *x.shape[2:])

@@ -110,13 +110,41 @@ class SelfPlayTrainer:
     def names(self) -> tuple[str, ...]:
         return ("shared",) if self.shared else SEAT_NAMES
 
+    @property
+    def overlapped(self) -> bool:
+        return self.cfg.overlap_update
+
+    def _update_steps(self, i: int, iteration: int):
+        """What runs around learner ``i``'s update of samples collected at ``iteration``: the
+        schedule's phase of that iteration before it, the decoder anchor after it."""
+        learner = self.learners[i]
+        anchor = self.anchors[i] if self.anchors else None
+        phase = self.schedule.phase(iteration)
+
+        def before():
+            self.schedule.apply(learner.policy, iteration, learner.ppo)
+
+        def after():
+            if anchor is not None:
+                self.schedule.pull_decoder(learner.policy, anchor, phase)
+        return before, after
+
     def train_iteration(self) -> dict[str, float]:
         lap = phase_timer(self.env.device).__enter__()
-        phases = [self.schedule.apply(p, self.iteration, ppo) for p, ppo in zip(self.policies, self.ppos)]
+        if self.overlapped:  # last iteration's samples learnt beside this rollout (warpduel/learn/overlap.py)
+            phases = []
+            for i, learner in enumerate(self.learners):
+                learner.sync_behaviour()
+                pipe = learner.pipeline
+                phases.append(self.schedule.phase(pipe.tag) if pipe.waiting else None)
+                if pipe.waiting:
+                    learner.start_update(*self._update_steps(i, pipe.tag))
+        else:
+            phases = [self.schedule.apply(p, self.iteration, ppo) for p, ppo in zip(self.policies, self.ppos)]
         for c, buf in zip(self.collectors, self.buffers):
             c.begin(buf)
         if self.pool is not None:
-            self.pool.begin(self.iteration, self.policies)
+            self.pool.begin(self.iteration, [learner.behaviour for learner in self.learners])
         for t in range(self.steps):
             acts = [c.act(t) for c in self.collectors]
             if self.shared:
@@ -138,13 +166,20 @@ class SelfPlayTrainer:
         metrics: dict[str, float] = {}
         anchors = self.anchors or [None] * len(self.learners)
         for name, learner, phase, anchor in zip(self.names(), self.learners, phases, anchors):
-            seat_metrics = learner.learn(learner.collector.finish())
-            if anchor is not None:
-                self.schedule.pull_decoder(learner.policy, anchor, phase)
+            if self.overlapped:
+                stats = learner.collector.finish()
+                seat_metrics = learner.finish_update() or {}
+                learner.hand_over(self.iteration)
+                seat_metrics.update(learner.rollout_metrics(stats))
+            else:
+                seat_metrics = learner.learn(learner.collector.finish())
+                if anchor is not None:
+                    self.schedule.pull_decoder(learner.policy, anchor, phase)
             usage = learner.buffer.omega_prev.mean(dim=(0, 1))
             self.comm.all_reduce_mean_(usage)
             seat_metrics.update({f"expert_{i}": float(u) for i, u in enumerate(usage)})
-            seat_metrics["decoder_frozen"] = float(phase == "enc-only")
+            if phase is not None:  # (overlapped: the phase of the update that ran, if one did)
+                seat_metrics["decoder_frozen"] = float(phase == "enc-only")
             metrics.update({f"{name}/{k}": v for k, v in seat_metrics.items()})
         lap("update_s")
         metrics.update(lap.times)
@@ -173,9 +208,16 @@ class SelfPlayTrainer:
         return parts
 
     def save(self, path, config: dict[str, Any] | None = None):
+        for i, learner in enumerate(self.learners):  # overlapped: nothing stays pending in a checkpoint
+            if learner.pipeline is not None and learner.pipeline.waiting:
+                learner.flush(*self._update_steps(i, learner.pipeline.tag))
         return save_checkpoint(path, self.parts(), iteration=self.iteration, config=config)
 
     def load(self, path) -> dict[str, Any]:
         payload = load_checkpoint(path, self.parts(), restore_rng_state=True)
         self.iteration = payload["iteration"]
+        for learner in self.learners:
+            if learner.pipeline is not None:
+                learner.pipeline.discard()
+            learner.sync_behaviour()
         return payload

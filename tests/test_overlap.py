@@ -1,0 +1,168 @@
+"""ppo.overlap_update on the CPU: each iteration's update learns from the previous iteration's
+samples (drawn by the policy of one update before), checkpoints keep nothing pending so runs resume
+exactly, the transfer schedule's phase follows the samples, and the update's first half queues no
+host sync (what lets a GPU run it beside the rollout). tests/test_cuda_graph.py runs the side stream."""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import json
+
+import torch
+from torch.utils._python_dispatch import TorchDispatchMode
+
+from tests.graph_emulator import _SYNCS
+from tests.test_pool import PPO_TINY, POOL, _same
+from tests.test_ppo import TOY_POLICY, TOY_PPO, toy_trainer
+from tests.test_pretrain import clip_file  # noqa: F401 (fixture)
+from tests.test_transfer import _decoder
+from tests.toy_env import ToyConfig, ToyReachEnv
+from warpduel.learn import PPO, RolloutBuffer
+from warpduel.learn.distributed import rank_seed
+from warpduel.learn.rollout import Collector
+from warpduel.learn.schedule import TransferSchedule
+from warpduel.policy import Policy
+from warpduel.transfer import TransferConfig, transfer
+
+OVERLAP = dataclasses.replace(TOY_PPO, overlap_update=True)
+
+
+def _params(module: torch.nn.Module) -> list[torch.Tensor]:
+    return [t.detach().clone() for t in (*module.parameters(), *module.buffers())]
+
+
+def _equal(a: list[torch.Tensor], b: list[torch.Tensor]) -> bool:
+    return len(a) == len(b) and all(torch.equal(x, y) for x, y in zip(a, b))
+
+
+def test_each_update_learns_from_the_samples_of_the_policy_one_update_before():
+    """The overlapped trainer against the schedule written out with the plain parts: iteration i
+    acts with the weights after update i − 2 and updates on iteration i − 1's samples."""
+    trainer = toy_trainer(seed=1, ppo=OVERLAP)
+    for _ in range(3):
+        trainer.train_iteration()
+
+    torch.manual_seed(1)
+    env = ToyReachEnv(ToyConfig(num_envs=64, seed=1), device="cpu")
+    policy = Policy(env.obs_dim, TOY_POLICY)
+    behaviour = copy.deepcopy(policy)
+    buf = RolloutBuffer(OVERLAP.steps_per_env, env.num_envs, env.obs_dim, env.action_dim, TOY_POLICY.num_experts, "cpu")
+    collector = Collector(env, behaviour, seed=rank_seed(1, 0))
+    ppo = PPO(policy, OVERLAP, seed=1)
+    waiting = None
+    for _ in range(3):
+        behaviour.load_state_dict(policy.state_dict())
+        collector.collect(buf)
+        if waiting is not None:
+            ppo.update(*waiting)
+        waiting = (copy.deepcopy(buf), collector.take_moments())
+
+    assert _equal(_params(trainer.policy), _params(policy))
+    assert _equal(_params(trainer.behaviour), _params(behaviour))
+    assert not _equal(_params(trainer.behaviour), _params(trainer.policy))  # one update apart
+    serial = toy_trainer(seed=1)
+    for _ in range(3):
+        serial.train_iteration()
+    assert not _equal(_params(serial.policy), _params(policy))  # a different schedule, not a relabelling
+
+
+def test_the_first_half_of_an_update_queues_no_host_sync():
+    class NoSync(TorchDispatchMode):
+        def __torch_dispatch__(self, func, types, args=(), kwargs=None):
+            if func in _SYNCS:
+                raise AssertionError(f"host sync {func} while the update is queued")
+            return func(*args, **(kwargs or {}))
+
+    trainer = toy_trainer(seed=0, ppo=OVERLAP)
+    trainer.train_iteration()  # samples waiting
+    with NoSync():
+        assert trainer.pipeline.start()
+    metrics = trainer.pipeline.finish()  # the syncs: the finite check and the metrics
+    assert metrics["minibatch_steps"] > 0
+
+
+def test_the_toy_task_is_learnt_with_the_update_overlapped():
+    """As tests/test_ppo.py's toy run (40 iterations, last-5 mean return > 28; a zero force earns ~13)."""
+    trainer = toy_trainer(seed=0, ppo=OVERLAP)
+    returns = [trainer.train_iteration()["episode_return"] for _ in range(40)]
+    assert sum(returns[-5:]) / 5 > 28, returns
+
+
+def test_a_checkpoint_keeps_nothing_pending_and_resumes_exactly(tmp_path):
+    straight = toy_trainer(seed=2, ppo=OVERLAP)
+    for _ in range(2):
+        straight.train_iteration()
+    straight.save(tmp_path / "straight.pt")
+    assert not straight.pipeline.waiting and _equal(_params(straight.behaviour), _params(straight.policy))
+    for _ in range(2):
+        straight.train_iteration()
+
+    first = toy_trainer(seed=2, ppo=OVERLAP)
+    for _ in range(2):
+        first.train_iteration()
+    first.save(tmp_path / "first.pt")
+    resumed = toy_trainer(seed=5, ppo=OVERLAP)  # another seed: everything comes from the file
+    resumed.load(tmp_path / "first.pt")
+    metrics = [resumed.train_iteration() for _ in range(2)]
+    assert "policy_loss" not in metrics[0] and "policy_loss" in metrics[1]  # the pipeline refills
+    assert _equal(_params(resumed.policy), _params(straight.policy))
+
+
+def _transfer_cfg(tmp_path, **kw) -> TransferConfig:
+    path, _ = _decoder(tmp_path, "fencing")
+    return TransferConfig(sport="fencing", source=str(path), worlds=4, seed=2,
+                          ppo=dataclasses.replace(PPO_TINY, overlap_update=True), **kw)
+
+
+def test_an_overlapped_transfer_with_a_pool_and_an_anchor_resumes_exactly(tmp_path):
+    cfg = _transfer_cfg(tmp_path, iterations=6, checkpoint_every=3, pool=dataclasses.replace(POOL, size=3),
+                        schedule=TransferSchedule("alternating", enc_only_iters=1, alternate_every=2,
+                                                  decoder_anchor=0.1))
+    transfer(cfg, tmp_path / "straight")
+    transfer(dataclasses.replace(cfg, iterations=3), tmp_path / "resumed")
+    transfer(cfg, tmp_path / "resumed", resume=True)
+    for seat in ("red", "blue"):
+        a, b = (torch.load(tmp_path / r / "checkpoints" / f"player_{seat}.pt", weights_only=True)["state_dict"]
+                for r in ("straight", "resumed"))
+        assert _same(a, b), seat
+    rows = [json.loads(line) for line in (tmp_path / "straight" / "metrics.jsonl").read_text().splitlines()]
+    # iterations 1 and 4 follow a start or a checkpoint: nothing to learn beside their rollouts yet
+    assert [("red/policy_loss" in r) for r in rows] == [False, True, True, False, True, True]
+    assert all(r["red/episodes"] >= 0 for r in rows)
+
+
+def test_the_update_of_a_samples_iteration_follows_that_iterations_phase(tmp_path):
+    """Enc-only for iterations 0-1, e2e from 2: the decoder first changes in iteration 4's update,
+    the one of iteration 2's samples (0-based)."""
+    from warpduel.envs.factory import make_competition_env
+    from warpduel.learn.selfplay import SelfPlayTrainer
+    from warpduel.players import build_player_policy, read_decoder
+
+    path, _ = _decoder(tmp_path, "boxing")
+    env = make_competition_env("boxing", 2, device="cpu", seed=0)
+    dec = read_decoder(path)
+    policies = [build_player_policy("boxing", env.obs_dim, env.body_dim, env.action_dim, path, dec, "cpu")
+                for _ in range(2)]
+    trainer = SelfPlayTrainer(env, policies, dataclasses.replace(PPO_TINY, overlap_update=True),
+                              TransferSchedule("alternating", enc_only_iters=2, alternate_every=10), seed=0)
+    decoder = _params(policies[0].decoder)
+    frozen = []
+    for _ in range(4):
+        m = trainer.train_iteration()
+        frozen.append(m.get("red/decoder_frozen"))
+        if len(frozen) < 4:
+            assert _equal(_params(policies[0].decoder), decoder), len(frozen)
+    assert frozen == [None, 1.0, 1.0, 0.0]
+    assert not _equal(_params(policies[0].decoder), decoder)
+
+
+def test_the_cli_trains_with_the_update_overlapped(clip_file, tmp_path, cli):
+    run = tmp_path / "run"
+    res = cli("pretrain", "--worlds", "4", "--iterations", "3", "--device", "cpu", "--run-dir", str(run),
+              "--motion", str(clip_file), "--set", "ppo.steps_per_env=12", "--set", "ppo.minibatch_size=24",
+              "--set", "ppo.epochs=1", "--set", "ppo.overlap_update=true")
+    assert res.returncode == 0, res.stderr
+    rows = [json.loads(line) for line in (run / "metrics.jsonl").read_text().splitlines()]
+    assert [("policy_loss" in r) for r in rows] == [False, True, True]
+    assert "overlap_update = true" in (run / "config.toml").read_text()
