@@ -228,12 +228,16 @@ def test_captured_env_step_matches_eager():
                     (make.__name__, i)
 
 
-if __name__ == "__main__":
-    test_device_lr_rule_is_the_host_rule()  # (the fallback test needs pytest's monkeypatch)
-    test_graphed_update_matches_eager_and_resumes_on_the_cpu()
-    test_freezing_the_decoder_recaptures()
-    test_the_schedule_switches_a_graphed_learner()
-    test_graphed_rollout_matches_eager()
-    test_the_overlapped_update_on_its_side_stream_matches_one_stream()
-    test_captured_env_step_matches_eager()
-    print("cuda graph tests passed")
+if __name__ == "__main__":  # python3 -m tests.test_cuda_graph [NAME ...]: all, or the tests named
+    import sys
+
+    tests = [test_device_lr_rule_is_the_host_rule,  # (the fallback test needs pytest's monkeypatch)
+             test_graphed_update_matches_eager_and_resumes_on_the_cpu, test_freezing_the_decoder_recaptures,
+             test_the_schedule_switches_a_graphed_learner, test_graphed_rollout_matches_eager,
+             test_the_overlapped_update_on_its_side_stream_matches_one_stream, test_captured_env_step_matches_eager]
+    chosen = [t for t in tests if not sys.argv[1:] or t.__name__ in sys.argv[1:]]
+    if len(chosen) != len(set(sys.argv[1:]) or tests):
+        sys.exit(f"unknown test name in {sys.argv[1:]}; the tests: {', '.join(t.__name__ for t in tests)}")
+    for test in chosen:
+        test()
+    print(f"cuda graph tests passed: {', '.join(t.__name__ for t in chosen)}")
