@@ -15,7 +15,7 @@
 # Minutes per training step come from PRE_MIN / TR_MIN (defaults below). Each run resumes, in this
 # order: /tmp/runs/NAME (the machine is still warm: exact), the campaign store campaign/gpu/NAME
 # (tracked in git; a compact warm restart), else it starts fresh; after training it comes back as
-# a compact store under $OUT/campaign/gpu/NAME (copy it over campaign/gpu/ and commit).
+# a compact store in $OUT/store_NAME.tar (rm -rf campaign/gpu/NAME && tar -xf store_NAME.tar, then commit).
 # LATEST=1 also brings back the exact latest.pt in 15 MB parts.
 set -uo pipefail
 OUT=${OUT:-/tmp/out}; R=${RUNS:-/tmp/runs}; mkdir -p "$OUT" "$R"
@@ -28,7 +28,10 @@ bring_back() {  # run dir → $OUT/NAME.tar (config, metrics, summary, log, smal
   for f in "$src"/checkpoints/{decoder,player_red,player_blue,player_shared}.pt; do [ -f "$f" ] && cp "$f" "$tmp/$name/"; done
   python3 bench/run_summary.py "$src" --every ${EVERY:-10} "--keys=${KEYS:-}" 2>&1 | tee "$tmp/$name/summary.jsonl" | tail -4
   tar -C "$tmp" -cf "$OUT/$name.tar" "$name" && rm -f "$OUT/$name.log"
-  [ -f "$src/checkpoints/latest.pt" ] && $W campaign pack "$src" "$OUT/campaign/gpu/$name" | tail -1
+  # the store as one tar (the device tool does not bring back folders that deep): tar -xf it in the repo root
+  [ -f "$src/checkpoints/latest.pt" ] && $W campaign pack "$src" "$OUT/campaign/gpu/$name" | tail -1 \
+    && rm -f "$OUT/campaign/gpu/$name/.lock" && tar -C "$OUT" -cf "$OUT/store_$name.tar" "campaign/gpu/$name" \
+    && rm -rf "$OUT/campaign/gpu/$name" && { rmdir "$OUT/campaign/gpu" "$OUT/campaign" 2>/dev/null || true; }
   [ -n "${LATEST:-}" ] && [ -f "$src/checkpoints/latest.pt" ] && split -b 15M -d "$src/checkpoints/latest.pt" "$OUT/$name.latest.pt.part"
   rm -rf "$tmp"
 }
