@@ -18,7 +18,7 @@ from tests.test_ppo import TOY_POLICY, TOY_PPO, toy_trainer
 from tests.test_pretrain import clip_file  # noqa: F401 (fixture)
 from tests.test_transfer import _decoder
 from tests.toy_env import ToyConfig, ToyReachEnv
-from warpduel.learn import PPO, RolloutBuffer
+from warpduel.learn import PPO, RolloutBuffer, cpu_threads
 from warpduel.learn.distributed import rank_seed
 from warpduel.learn.rollout import Collector
 from warpduel.learn.schedule import TransferSchedule
@@ -55,7 +55,8 @@ def test_each_update_learns_from_the_samples_of_the_policy_one_update_before():
         behaviour.load_state_dict(policy.state_dict())
         collector.collect(buf)
         if waiting is not None:
-            ppo.update(*waiting)
+            with cpu_threads.for_update("cpu"):  # as a Trainer updates (the thread count changes float sums)
+                ppo.update(*waiting)
         waiting = (copy.deepcopy(buf), collector.take_moments())
 
     assert _equal(_params(trainer.policy), _params(policy))
