@@ -167,3 +167,18 @@ def test_the_cli_trains_with_the_update_overlapped(clip_file, tmp_path, cli):
     rows = [json.loads(line) for line in (run / "metrics.jsonl").read_text().splitlines()]
     assert [("policy_loss" in r) for r in rows] == [False, True, True]
     assert "overlap_update = true" in (run / "config.toml").read_text()
+
+
+def test_the_graphed_rollout_acts_with_the_refreshed_behaviour_policy(monkeypatch):
+    """The behaviour policy is refreshed in place, so the rollout's captured policy step (CUDA graph
+    semantics emulated: tests/graph_emulator.py) acts with each iteration's weights, recorded once."""
+    from tests.graph_emulator import emulate_cuda_graphs
+
+    emulate_cuda_graphs(monkeypatch)
+    eager, graphed = toy_trainer(seed=4, ppo=OVERLAP), toy_trainer(seed=4, ppo=OVERLAP)
+    graphed.collector.graphed = True
+    for _ in range(4):
+        eager.train_iteration(), graphed.train_iteration()
+        assert torch.equal(eager.buffer.actions, graphed.buffer.actions)
+    assert _equal(_params(eager.policy), _params(graphed.policy))
+    assert graphed.collector._act_graph.captures == 1 and graphed.collector._record_graph.captures == 1
