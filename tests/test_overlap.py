@@ -13,9 +13,9 @@ import torch
 from torch.utils._python_dispatch import TorchDispatchMode
 
 from tests.graph_emulator import _SYNCS
-from tests.test_pool import PPO_TINY, POOL, _same
+from tests.test_pool import POOL, PPO_TINY, assert_resume_is_exact
 from tests.test_ppo import TOY_POLICY, TOY_PPO, toy_trainer
-from tests.test_pretrain import clip_file  # noqa: F401 (fixture)
+from tests.test_pretrain import clip_file, tiny_pretrain_args  # noqa: F401 (clip_file: a fixture)
 from tests.test_transfer import _decoder
 from tests.toy_env import ToyConfig, ToyReachEnv
 from warpduel.learn import PPO, RolloutBuffer, cpu_threads
@@ -23,7 +23,7 @@ from warpduel.learn.distributed import rank_seed
 from warpduel.learn.rollout import Collector
 from warpduel.learn.schedule import TransferSchedule
 from warpduel.policy import Policy
-from warpduel.transfer import TransferConfig, transfer
+from warpduel.transfer import TransferConfig
 
 OVERLAP = dataclasses.replace(TOY_PPO, overlap_update=True)
 
@@ -120,13 +120,7 @@ def test_an_overlapped_transfer_with_a_pool_and_an_anchor_resumes_exactly(tmp_pa
     cfg = _transfer_cfg(tmp_path, iterations=6, checkpoint_every=3, pool=dataclasses.replace(POOL, size=3),
                         schedule=TransferSchedule("alternating", enc_only_iters=1, alternate_every=2,
                                                   decoder_anchor=0.1))
-    transfer(cfg, tmp_path / "straight")
-    transfer(dataclasses.replace(cfg, iterations=3), tmp_path / "resumed")
-    transfer(cfg, tmp_path / "resumed", resume=True)
-    for seat in ("red", "blue"):
-        a, b = (torch.load(tmp_path / r / "checkpoints" / f"player_{seat}.pt", weights_only=True)["state_dict"]
-                for r in ("straight", "resumed"))
-        assert _same(a, b), seat
+    assert_resume_is_exact(cfg, tmp_path, stop_at=3)
     rows = [json.loads(line) for line in (tmp_path / "straight" / "metrics.jsonl").read_text().splitlines()]
     # iterations 1 and 4 follow a start or a checkpoint: nothing to learn beside their rollouts yet
     assert [("red/policy_loss" in r) for r in rows] == [False, True, True, False, True, True]
@@ -160,9 +154,7 @@ def test_the_update_of_a_samples_iteration_follows_that_iterations_phase(tmp_pat
 
 def test_the_cli_trains_with_the_update_overlapped(clip_file, tmp_path, cli):
     run = tmp_path / "run"
-    res = cli("pretrain", "--worlds", "4", "--iterations", "3", "--device", "cpu", "--run-dir", str(run),
-              "--motion", str(clip_file), "--set", "ppo.steps_per_env=12", "--set", "ppo.minibatch_size=24",
-              "--set", "ppo.epochs=1", "--set", "ppo.overlap_update=true")
+    res = cli(*tiny_pretrain_args(run, clip_file, 3), "--set", "ppo.overlap_update=true")
     assert res.returncode == 0, res.stderr
     rows = [json.loads(line) for line in (run / "metrics.jsonl").read_text().splitlines()]
     assert [("policy_loss" in r) for r in rows] == [False, True, True]

@@ -133,8 +133,14 @@ def test_resume_with_a_pool_is_exact(tmp_path):
     path, _ = _decoder(tmp_path, "fencing")
     cfg = TransferConfig(sport="fencing", source=str(path), worlds=4, iterations=3, seed=2, checkpoint_every=1,
                          schedule=TransferSchedule("e2e"), ppo=PPO_TINY, pool=dataclasses.replace(POOL, size=3))
+    assert_resume_is_exact(cfg, tmp_path, stop_at=2)
+
+
+def assert_resume_is_exact(cfg: TransferConfig, tmp_path, stop_at: int) -> None:
+    """A transfer run straight to ``cfg.iterations`` and one stopped at ``stop_at`` and resumed end
+    with the same players."""
     transfer(cfg, tmp_path / "straight")
-    transfer(dataclasses.replace(cfg, iterations=2), tmp_path / "resumed")
+    transfer(dataclasses.replace(cfg, iterations=stop_at), tmp_path / "resumed")
     transfer(cfg, tmp_path / "resumed", resume=True)
     for seat in ("red", "blue"):
         a, b = (torch.load(tmp_path / r / "checkpoints" / f"player_{seat}.pt", weights_only=True)["state_dict"]

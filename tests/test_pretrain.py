@@ -63,11 +63,16 @@ def test_resume_needs_a_run_and_fresh_run_refuses_to_overwrite(clip_file, tmp_pa
         pretrain(_cfg(clip_file, 1), tmp_path / "full")
 
 
+def tiny_pretrain_args(run, clip_file, iterations: int) -> tuple[str, ...]:
+    """``warpduel pretrain`` of 4 worlds on ``clip_file`` with a tiny PPO, on the CPU."""
+    return ("pretrain", "--worlds", "4", "--iterations", str(iterations), "--device", "cpu", "--run-dir", str(run),
+            "--motion", str(clip_file), "--set", "ppo.steps_per_env=12", "--set", "ppo.minibatch_size=24",
+            "--set", "ppo.epochs=1")
+
+
 def test_cli_smoke_run_two_iterations_four_worlds(clip_file, tmp_path, cli):
     run = tmp_path / "run"
-    res = cli("pretrain", "--worlds", "4", "--iterations", "2", "--device", "cpu", "--run-dir", str(run),
-               "--motion", str(clip_file), "--set", "ppo.steps_per_env=12", "--set", "ppo.minibatch_size=24",
-               "--set", "ppo.epochs=1", "--set", "policy.alpha=0.5")
+    res = cli(*tiny_pretrain_args(run, clip_file, 2), "--set", "policy.alpha=0.5")
     assert res.returncode == 0, res.stderr
     assert "config.toml" in {p.name for p in run.iterdir()}
     meta = torch.load(run / "checkpoints" / "decoder.pt", weights_only=True)["meta"]
