@@ -10,6 +10,7 @@ advantage normalisation and the KL-adaptive lr must all be reduced across ranks 
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import time
 
@@ -17,7 +18,8 @@ import pytest
 import torch
 import torch.multiprocessing as mp
 
-from warpduel.learn import PPO, Communicator, PPOConfig, RolloutBuffer
+from warpduel.errors import WarpduelError
+from warpduel.learn import PPO, Communicator, PPOConfig, RolloutBuffer, Trainer
 from warpduel.learn.distributed import init_distributed, shutdown
 from warpduel.learn.rollout import Collector
 from tests.toy_env import ToyConfig, ToyReachEnv
@@ -67,7 +69,14 @@ def _worker(rank: int, init_file: str, out_dir: str) -> None:
             buf, moments = _collect_half(policy, k, rank)
             metrics.append(ppo.update(buf, moments))
         reduced = comm.reduce_metrics({"x": float(rank)}, sums={"n": 1.0 + rank})
-        torch.save({**_snapshot(policy, ppo, metrics), "reduced": reduced}, os.path.join(out_dir, f"rank{rank}.pt"))
+        try:  # the overlapped update is for one process: every rank refuses it up front
+            Trainer(ToyReachEnv(ToyConfig(num_envs=ENVS)), _policy(0), dataclasses.replace(PPO_CFG, overlap_update=True),
+                    comm=comm)
+            refused = ""
+        except WarpduelError as err:
+            refused = str(err)
+        torch.save({**_snapshot(policy, ppo, metrics), "reduced": reduced, "overlap_refused": refused},
+                   os.path.join(out_dir, f"rank{rank}.pt"))
     finally:
         shutdown()
 
@@ -118,3 +127,4 @@ def test_two_ranks_match_one_process_with_both_halves(tmp_path):
     for key in ("policy_loss", "value_loss", "approx_kl", "explained_variance"):
         assert r0["metrics"][-1][key] == pytest.approx(single["metrics"][-1][key], rel=1e-3, abs=1e-6), key
     assert r0["reduced"] == {"x": 0.5, "n": 3.0}
+    assert all("ppo.overlap_update runs in one process" in r["overlap_refused"] for r in ranks)

@@ -71,7 +71,7 @@ def test_each_update_learns_from_the_samples_of_the_policy_one_update_before():
 def test_the_first_half_of_an_update_queues_no_host_sync():
     class NoSync(TorchDispatchMode):
         def __torch_dispatch__(self, func, types, args=(), kwargs=None):
-            if func in _SYNCS:
+            if func in _SYNCS or func is torch.ops.aten.nonzero.default:  # (nonzero: boolean-mask indexing)
                 raise AssertionError(f"host sync {func} while the update is queued")
             return func(*args, **(kwargs or {}))
 
@@ -90,24 +90,47 @@ def test_the_toy_task_is_learnt_with_the_update_overlapped():
     assert sum(returns[-5:]) / 5 > 28, returns
 
 
-def test_a_checkpoint_keeps_nothing_pending_and_resumes_exactly(tmp_path):
+def test_a_run_that_checkpoints_learns_what_one_that_does_not_learns(tmp_path):
+    """A checkpoint first learns from the waiting samples (nothing pending in the file), yet the
+    run goes on exactly as without it — saved and continued, or resumed from the file."""
     straight = toy_trainer(seed=2, ppo=OVERLAP)
-    for _ in range(2):
-        straight.train_iteration()
-    straight.save(tmp_path / "straight.pt")
-    assert not straight.pipeline.waiting and _equal(_params(straight.behaviour), _params(straight.policy))
-    for _ in range(2):
-        straight.train_iteration()
+    want = [straight.train_iteration() for _ in range(4)]
 
-    first = toy_trainer(seed=2, ppo=OVERLAP)
+    saved = toy_trainer(seed=2, ppo=OVERLAP)
     for _ in range(2):
-        first.train_iteration()
-    first.save(tmp_path / "first.pt")
-    resumed = toy_trainer(seed=5, ppo=OVERLAP)  # another seed: everything comes from the file
-    resumed.load(tmp_path / "first.pt")
-    metrics = [resumed.train_iteration() for _ in range(2)]
-    assert "policy_loss" not in metrics[0] and "policy_loss" in metrics[1]  # the pipeline refills
-    assert _equal(_params(resumed.policy), _params(straight.policy))
+        saved.train_iteration()
+    saved.save(tmp_path / "at2.pt")
+    assert not saved.pipeline.waiting and not _equal(_params(saved.behaviour), _params(saved.policy))
+    resumed = toy_trainer(seed=2, ppo=OVERLAP)  # (the toy's episodes draw from its configured seed)
+    resumed.load(tmp_path / "at2.pt")
+    for trainer in (saved, resumed):
+        got = [trainer.train_iteration() for _ in range(2)]
+        assert _equal(_params(trainer.policy), _params(straight.policy))
+        assert _equal(_params(trainer.behaviour), _params(straight.behaviour))
+        # the update learnt at the checkpoint reports with iteration 3, where it belongs
+        for w, g in zip(want[2:], got):
+            assert [w[k] for k in ("policy_loss", "approx_kl", "episode_return")] == [g[k] for k in ("policy_loss", "approx_kl", "episode_return")]
+
+
+def test_the_decoupled_objective_is_plain_ppo_on_fresh_samples():
+    """Samples of the policy being updated: weights 1 and the stored log-probs. Staler samples:
+    weights prox/behaviour, truncated at 1."""
+    trainer = toy_trainer(seed=3, ppo=OVERLAP)
+    trainer.train_iteration()  # iteration 1's samples, drawn by the learner as it is now
+    samples = trainer.pipeline.samples
+    data = {k: samples.flat(getattr(samples, k)) for k in ("obs", "omega_prev", "actions", "log_probs", "means")}
+    fresh = dict(data)
+    trainer.ppo._decouple(fresh)
+    assert torch.equal(fresh["weights"], torch.ones_like(fresh["weights"]))
+    torch.testing.assert_close(fresh["log_probs"], data["log_probs"], rtol=1e-5, atol=1e-5)
+    with torch.no_grad():
+        for p in trainer.policy.parameters():
+            p.add_(0.05 * torch.randn_like(p))
+    stale = dict(data)
+    trainer.ppo._decouple(stale)
+    ratio = torch.exp(stale["log_probs"] - data["log_probs"])
+    torch.testing.assert_close(stale["weights"], ratio.clamp(max=1.0))
+    assert (stale["weights"] < 0.99).any() and (ratio > 1.01).any()
 
 
 def _transfer_cfg(tmp_path, **kw) -> TransferConfig:
@@ -117,14 +140,16 @@ def _transfer_cfg(tmp_path, **kw) -> TransferConfig:
 
 
 def test_an_overlapped_transfer_with_a_pool_and_an_anchor_resumes_exactly(tmp_path):
-    cfg = _transfer_cfg(tmp_path, iterations=6, checkpoint_every=3, pool=dataclasses.replace(POOL, size=3),
+    cfg = _transfer_cfg(tmp_path, iterations=6, checkpoint_every=6, pool=dataclasses.replace(POOL, size=3),
                         schedule=TransferSchedule("alternating", enc_only_iters=1, alternate_every=2,
                                                   decoder_anchor=0.1))
     assert_resume_is_exact(cfg, tmp_path, stop_at=3)
-    rows = [json.loads(line) for line in (tmp_path / "straight" / "metrics.jsonl").read_text().splitlines()]
-    # iterations 1 and 4 follow a start or a checkpoint: nothing to learn beside their rollouts yet
-    assert [("red/policy_loss" in r) for r in rows] == [False, True, True, False, True, True]
-    assert all(r["red/episodes"] >= 0 for r in rows)
+    rows = {run: [json.loads(line) for line in (tmp_path / run / "metrics.jsonl").read_text().splitlines()]
+            for run in ("straight", "resumed")}
+    # only the first iteration has no update beside it, also where the other run stopped and resumed
+    assert [("red/policy_loss" in r) for r in rows["straight"]] == [False] + [True] * 5
+    for a, b in zip(*rows.values()):
+        assert all(a.get(k) == b.get(k) for k in ("red/policy_loss", "blue/approx_kl", "red/decoder_frozen")), (a, b)
 
 
 def test_the_update_of_a_samples_iteration_follows_that_iterations_phase(tmp_path):

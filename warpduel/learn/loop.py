@@ -72,8 +72,10 @@ def run_iterations(trainer, *, total: int, samples_per_iter: int, checkpoint_eve
                 halt = _ranks_agree_out_of_time(trainer.comm, late or stop.requested, device) \
                     if time_limit_s is not None or trainer.comm.world_size > 1 or stop.requested else False
                 if trainer.iteration % checkpoint_every == 0 or trainer.iteration == total or halt:
+                    whole = False  # a save may train (ppo.overlap_update learns from the waiting samples first)
                     save_latest()
                     save_extra()
+                    whole = True
                 if log is not None:
                     log(trainer.iteration, metrics)
                 if on_iteration is not None:

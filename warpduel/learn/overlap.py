@@ -6,12 +6,15 @@ acts with, and the learner's own, which the update changes. Iteration i copies t
 into the behaviour policy, queues the update of iteration i − 1's samples on a side stream, and
 collects iteration i's samples with the behaviour policy on the main stream; on a GPU the two run at
 once (a rollout of a few thousand worlds leaves most of the GPU's cores idle). The samples PPO learns
-from were drawn by the policy of one update before (the importance ratio is not 1 at the first
-minibatch step; the clipped surrogate bounds it as for any stale sample). The CPU runs the same
-schedule one after the other, so a CPU run learns what a GPU run learns.
+from were drawn by the policy of one update before, so the update uses the decoupled PPO objective
+(``PPO._decouple``). The CPU runs the same schedule one after the other, so a CPU run learns what a
+GPU run learns. The host queues the rollout beside the update only if queueing the update needs no
+host sync: the graphed update of one process (a KL-adaptive lr run eagerly syncs at every step).
 
-A checkpoint is taken with nothing pending (:meth:`Pipeline.flush` runs the last samples' update
-first), so a resumed run goes on exactly as one that was never stopped and saved at that iteration.
+A checkpoint is taken with nothing pending: the samples still waiting are learnt from first
+(:meth:`Pipeline.flush`), after the behaviour policy has taken the weights the next rollout acts
+with; the checkpoint keeps those and the update's metrics, which go out with the next iteration's.
+So a run that checkpoints (or stops and resumes) learns exactly what one that does not learns.
 """
 
 from __future__ import annotations
@@ -63,7 +66,20 @@ class Pipeline:
         self.waiting = False  # samples copied in and not yet learnt from
         self.moments = None
         self.tag: Any = None  # what the caller noted with the waiting samples (transfer: their iteration)
+        self.behaviour_set = False  # the behaviour policy already holds the next rollout's weights (a flush set them)
+        self.carried: dict[str, float] | None = None  # a flushed update's metrics, for the next iteration's row
         self._in_flight: dict[str, Any] | None = None
+
+    def state_dict(self) -> dict[str, Any]:
+        assert not self.waiting and self._in_flight is None, "flush before saving"
+        return {"behaviour_set": self.behaviour_set, "carried": self.carried}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.behaviour_set, self.carried = bool(state["behaviour_set"]), state["carried"]
+
+    def take_carried(self) -> dict[str, float] | None:
+        carried, self.carried = self.carried, None
+        return carried
 
     def hand_over(self, buffer: RolloutBuffer, moments, tag: Any = None) -> None:
         """Keep this iteration's samples for the next iteration's update (a copy: the collector
@@ -97,6 +113,7 @@ class Pipeline:
         """Forget the waiting samples (a checkpoint was loaded in their place)."""
         self.finish()
         self.waiting, self.moments, self.tag = False, None, None
+        self.behaviour_set, self.carried = False, None
 
     def flush(self, before=lambda: None, after=lambda: None) -> dict[str, float] | None:
         """Learn from the samples still waiting now (before a checkpoint): nothing stays pending."""

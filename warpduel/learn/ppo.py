@@ -10,7 +10,8 @@ One iteration::
     normaliser S_{k+1} = S_k ⊕ all-reduced moments of the observations just collected
 
 The normaliser changes only after the update, so the buffer's log-probs and values were computed
-with the same statistics the update uses (the ratio is exactly 1 before the first step).
+with the same statistics the update uses (the ratio is exactly 1 before the first step; with
+``ppo.overlap_update`` the samples are one update older: see ``PPO._decouple``).
 """
 
 from __future__ import annotations
@@ -434,6 +435,11 @@ class Trainer:
         self.collector = Collector(env, self.behaviour, seed=rank_seed(seed, self.comm.rank), graph=cfg.cuda_graph)
         self.ppo = PPO(policy, cfg, self.comm, seed=seed)
         self.pipeline = Pipeline(self.ppo, self.buffer, torch.device(env.device)) if cfg.overlap_update else None
+        if self.pipeline is not None and self.comm.world_size > 1:
+            # a checkpoint's flush would run collectives inside a save that one rank may make alone,
+            # and an eager DD-PPO update syncs the host anyway (nothing to overlap)
+            raise WarpduelError("ppo.overlap_update runs in one process, not under DD-PPO (torchrun)",
+                                hint="drop --set ppo.overlap_update=true, or run one process")
         self.iteration = 0
 
     def set_lr(self, lr: float) -> None:
@@ -455,7 +461,7 @@ class Trainer:
                 self.start_update()
                 stats = self.collector.collect(self.buffer)
                 lap("collect_s")
-                metrics = self.finish_update() or {}
+                metrics = self.finish_update() or self.pipeline.take_carried() or {}
                 self.hand_over()
                 metrics.update(self.rollout_metrics(stats))
             lap("update_s")
@@ -476,9 +482,14 @@ class Trainer:
 
     # ppo.overlap_update (warpduel/learn/overlap.py): the steps of an iteration, for the two-player trainer too
     def sync_behaviour(self) -> None:
-        """The collector's policy ← the learner's (no update in flight)."""
-        if self.behaviour is not self.policy:
-            copy_module_(self.behaviour, self.policy)
+        """The collector's policy ← the learner's (no update in flight), unless a checkpoint's flush
+        (or the checkpoint loaded) already gave it the weights this rollout acts with."""
+        if self.behaviour is self.policy:
+            return
+        if self.pipeline.behaviour_set:
+            self.pipeline.behaviour_set = False
+            return
+        copy_module_(self.behaviour, self.policy)
 
     def start_update(self, before=lambda: None, after=lambda: None) -> bool:
         with cpu_threads.for_update(self.env.device):
@@ -492,19 +503,45 @@ class Trainer:
         """The samples just collected wait for the next iteration's update."""
         self.pipeline.hand_over(self.buffer, self.collector.take_moments(), tag)
 
-    def flush(self, before=lambda: None, after=lambda: None) -> None:
-        """Learn from the samples still waiting (a checkpoint keeps none pending)."""
-        if self.pipeline is not None:
-            with cpu_threads.for_update(self.env.device):
-                self.pipeline.flush(before, after)
-            self.sync_behaviour()
+    def flush(self, before=lambda: None, after=lambda: None) -> dict[str, float] | None:
+        """Learn from the samples still waiting, so that a checkpoint holds none; their update's
+        metrics (None if none waited). First the behaviour policy takes the learner's weights, which
+        the next rollout would have acted with had the run not stopped here, and the metrics go out
+        with the next iteration's: a run that checkpoints learns what one that does not learns."""
+        pipe = self.pipeline
+        if pipe is None or not pipe.waiting:
+            return None
+        copy_module_(self.behaviour, self.policy)
+        pipe.behaviour_set = True
+        with cpu_threads.for_update(self.env.device):
+            pipe.carried = pipe.flush(before, after)
+        return pipe.carried
+
+    def overlap_parts(self, suffix: str = "") -> dict[str, Any]:
+        """What an overlapped learner adds to a checkpoint (after a flush): the behaviour policy and
+        the pipeline's flags."""
+        return {} if self.pipeline is None else {f"behaviour{suffix}": self.behaviour, f"pipeline{suffix}": self.pipeline}
+
+    def restore_overlap(self, state: dict[str, Any], suffix: str = "") -> None:
+        """After a checkpoint's other parts are loaded: its behaviour policy and flags, or — a
+        checkpoint without them (the update did not overlap, a compact campaign store) — the learner's
+        weights to act with."""
+        if self.pipeline is None:
+            return
+        self.pipeline.discard()
+        behaviour, pipe = state.get(f"behaviour{suffix}"), state.get(f"pipeline{suffix}")
+        if behaviour is not None and pipe is not None:
+            self.behaviour.load_state_dict(behaviour)
+            self.pipeline.load_state_dict(pipe)
+        else:
+            copy_module_(self.behaviour, self.policy)
 
     def parts(self) -> dict[str, Any]:
         """The stateful pieces a checkpoint stores (the env only if it can save its state)."""
         parts = {"policy": self.policy, "ppo": self.ppo, "collector": self.collector}
         if hasattr(self.env, "state_dict") and hasattr(self.env, "load_state_dict"):
             parts["env"] = self.env
-        return parts
+        return {**parts, **self.overlap_parts()}
 
     def save(self, path, config: dict[str, Any] | None = None):
         """Atomic checkpoint of everything needed to continue bit for bit.
@@ -519,7 +556,7 @@ class Trainer:
         """Continue from ``path``. ``learner_only``: take policy and PPO state only, keep this
         rank's freshly seeded collector and env (and RNGs) — for resuming every rank from rank 0's
         file, where loading rank 0's exploration state everywhere would make all ranks identical."""
-        parts = self.parts()
+        parts = {k: v for k, v in self.parts().items() if k not in self.overlap_parts()}
         if learner_only:
             parts = {k: parts[k] for k in ("policy", "ppo")}
         if restore_rng is None:
@@ -528,7 +565,5 @@ class Trainer:
         # tensors to its device.
         payload = load_checkpoint(path, parts, restore_rng_state=restore_rng)
         self.iteration = payload["iteration"]
-        if self.pipeline is not None:
-            self.pipeline.discard()
-        self.sync_behaviour()
+        self.restore_overlap({} if learner_only else payload["state"])
         return payload

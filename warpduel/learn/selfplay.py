@@ -168,7 +168,7 @@ class SelfPlayTrainer:
         for name, learner, phase, anchor in zip(self.names(), self.learners, phases, anchors):
             if self.overlapped:
                 stats = learner.collector.finish()
-                seat_metrics = learner.finish_update() or {}
+                seat_metrics = learner.finish_update() or learner.pipeline.take_carried() or {}
                 learner.hand_over(self.iteration)
                 seat_metrics.update(learner.rollout_metrics(stats))
             else:
@@ -205,19 +205,21 @@ class SelfPlayTrainer:
             parts["env"] = self.env
         if self.pool is not None:
             parts["pool"] = self.pool
+        for learner, name in zip(self.learners, self.names()):
+            parts.update(learner.overlap_parts(f"_{name}"))
         return parts
 
     def save(self, path, config: dict[str, Any] | None = None):
         for i, learner in enumerate(self.learners):  # overlapped: nothing stays pending in a checkpoint
             if learner.pipeline is not None and learner.pipeline.waiting:
-                learner.flush(*self._update_steps(i, learner.pipeline.tag))
+                tag = learner.pipeline.tag
+                learner.flush(*self._update_steps(i, tag))["decoder_frozen"] = float(self.schedule.phase(tag) == "enc-only")
         return save_checkpoint(path, self.parts(), iteration=self.iteration, config=config)
 
     def load(self, path) -> dict[str, Any]:
-        payload = load_checkpoint(path, self.parts(), restore_rng_state=True)
+        overlap = {k for learner, name in zip(self.learners, self.names()) for k in learner.overlap_parts(f"_{name}")}
+        payload = load_checkpoint(path, {k: v for k, v in self.parts().items() if k not in overlap}, restore_rng_state=True)
         self.iteration = payload["iteration"]
-        for learner in self.learners:
-            if learner.pipeline is not None:
-                learner.pipeline.discard()
-            learner.sync_behaviour()
+        for learner, name in zip(self.learners, self.names()):
+            learner.restore_overlap(payload["state"], f"_{name}")
         return payload
