@@ -142,13 +142,16 @@ case ${1:-} in
       --set sim.graph=false 2>/dev/null | sed 's/^{/{"env_graph": false, /' | tee -a "$OUT/bench_train.jsonl"
     [ "$(left)" -gt 60 ] && timeout $(left) $W bench --sport boxing --worlds 8192 --json 2>/dev/null | tee "$OUT/bench_8192.jsonl"
     echo "graphs took $(( SECONDS - t0 )) s" ;;
-  overlap)  # ppo.overlap_update (issue 17): its GPU test, then bench --train without and with it in one call
+  overlap)  # ppo.overlap_update (issue 17): its GPU test, bench --train without and with it, the raw step at rollout states, one call
     t0=$SECONDS; left() { echo $(( ${BUDGET_S:-560} - (SECONDS - t0) )); }
     PYTHONPATH=$PYTHONPATH:. timeout 120 python3 -P -m tests.test_cuda_graph test_the_overlapped_update_on_its_side_stream_matches_one_stream \
       > "$OUT/overlap_test.txt" 2>&1; echo "overlap test rc $?"; tail -3 "$OUT/overlap_test.txt"
     for ov in false true; do [ "$(left)" -gt 100 ] && timeout $(( $(left) < 220 ? $(left) : 220 )) $W bench --train \
       --worlds ${WORLDS:-4096} --iterations ${ITERS:-4} --json --set ppo.overlap_update=$ov 2>"$OUT/bench_overlap_$ov.err" \
       | sed "s/^{/{\"overlap_update\": $ov, /" | tee -a "$OUT/bench_train_overlap.jsonl"; done
+    # the raw step at a rollout's states beside the at-rest one bench divides by (~60 s)
+    [ "$(left)" -gt 80 ] && timeout $(left) python3 bench/raw_at_training_states.py ${WORLDS:-4096} 24 2>/dev/null \
+      | tee "$OUT/raw_at_training_states.jsonl"
     echo "overlap took $(( SECONDS - t0 )) s" ;;
   pretrain-both)
     train pretrain boxing pre_boxing "${PRE_MIN:-3}" --motion .data/boxing_cmu.npz --config $PRE
