@@ -132,13 +132,12 @@ class SelfPlayTrainer:
     def train_iteration(self) -> dict[str, float]:
         lap = phase_timer(self.env.device).__enter__()
         if self.overlapped:  # last iteration's samples learnt beside this rollout (warpduel/learn/overlap.py)
-            phases = []
+            phases = [None] * len(self.learners)  # None: no update beside this rollout
             for i, learner in enumerate(self.learners):
                 learner.sync_behaviour()
-                pipe = learner.pipeline
-                phases.append(self.schedule.phase(pipe.tag) if pipe.waiting else None)
-                if pipe.waiting:
-                    learner.start_update(*self._update_steps(i, pipe.tag))
+                if learner.pipeline.waiting:
+                    phases[i] = self.schedule.phase(learner.pipeline.tag)
+                    learner.start_update(*self._update_steps(i, learner.pipeline.tag))
         else:
             phases = [self.schedule.apply(p, self.iteration, ppo) for p, ppo in zip(self.policies, self.ppos)]
         for c, buf in zip(self.collectors, self.buffers):
