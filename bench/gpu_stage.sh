@@ -153,8 +153,19 @@ case ${1:-} in
     [ "$(left)" -gt 80 ] && timeout $(left) python3 bench/raw_at_training_states.py ${WORLDS:-4096} 24 2>/dev/null \
       | tee "$OUT/raw_at_training_states.jsonl"
     echo "overlap took $(( SECONDS - t0 )) s" ;;
+  solver)  # issue 17: MuJoCo-Warp's solver limits at a rollout's states, then pretraining samples/s under them, one call
+    t0=$SECONDS; left() { echo $(( ${BUDGET_S:-560} - (SECONDS - t0) )); }
+    for lim in ${LIMITS:-100/50 10/5 5/3}; do [ "$(left)" -gt 90 ] && timeout $(( $(left) < 150 ? $(left) : 150 )) \
+      python3 bench/raw_at_training_states.py ${WORLDS:-4096} 24 --set sim.iterations=${lim%/*} --set sim.ls_iterations=${lim#*/} \
+      2>>"$OUT/solver_limits.err" | tee -a "$OUT/solver_limits.jsonl"; done
+    lim=${TRAIN_LIMITS:-10/5}
+    for ov in false true; do [ "$(left)" -gt 90 ] && timeout $(( $(left) < 200 ? $(left) : 200 )) $W bench --train --stages pretrain \
+      --worlds ${WORLDS:-4096} --iterations ${ITERS:-4} --json --set sim.iterations=${lim%/*} --set sim.ls_iterations=${lim#*/} \
+      --set ppo.overlap_update=$ov 2>"$OUT/bench_solver_$ov.err" \
+      | sed "s|^{|{\"overlap_update\": $ov, \"solver\": \"$lim\", |" | tee -a "$OUT/bench_train_solver.jsonl"; done
+    echo "solver took $(( SECONDS - t0 )) s" ;;
   pretrain-both)
     train pretrain boxing pre_boxing "${PRE_MIN:-3}" --motion .data/boxing_cmu.npz --config $PRE
     train pretrain fencing pre_fencing "${PRE_MIN2:-2.5}" --config $PRE ;;
-  *) echo "usage: $0 first|second|third|pretrain-both|pre-pair|transfer-pair|transfer-one|transfer-bouts|all-short|solo-ratio|bouts|bench-settings|bench-default|bench-compare|graphs|overlap"; exit 2 ;;
+  *) echo "usage: $0 first|second|third|pretrain-both|pre-pair|transfer-pair|transfer-one|transfer-bouts|all-short|solo-ratio|bouts|bench-settings|bench-default|bench-compare|graphs|overlap|solver"; exit 2 ;;
 esac

@@ -1,19 +1,27 @@
 """Is the physics of a training rollout dearer than the benchmark's raw step (worlds standing at rest)?
 Times, in one process: the raw step of standing worlds (what `bench` and `bench --train` divide by), then
 the same raw step on worlds whose states come from an imitation rollout (reference-state starts,
-exploration noise), then the env step itself.   python3 bench/raw_at_training_states.py [WORLDS] [STEPS]"""
+exploration noise), then the env step itself; on MuJoCo-Warp also the solver's iterations per world at
+those states (the solver loop of a batch runs until its slowest world converges or hits the limit).
+    python3 bench/raw_at_training_states.py [WORLDS] [STEPS] [--set sim.iterations=10 ...]"""
 import json, sys, time
 
+import numpy as np
 import torch
 import warp as wp
 
 from warpduel import sports
+from warpduel.config import SimConfig, parse_overrides, replace_from_mapping
 from warpduel.envs.imitation import ImitationEnv
 from warpduel.motion.builtin import builtin_clips
 
-n, steps = (int(a) for a in (sys.argv[1:] + ["4096", "24"])[:2])
+args = sys.argv[1:]
+sets = [args[i + 1] for i, a in enumerate(args) if a == "--set"]
+plain = [a for i, a in enumerate(args) if a != "--set" and (i == 0 or args[i - 1] != "--set")]
+n, steps = (int(a) for a in (plain + ["4096", "24"])[:2])
+sim = replace_from_mapping(SimConfig(), parse_overrides(sets).get("sim", {}), "--set sim")
 dev = "cuda:0" if torch.cuda.is_available() else "cpu"
-env = ImitationEnv(builtin_clips(sports.get("boxing").clips), "boxing", num_envs=n, device=dev, seed=0)
+env = ImitationEnv(builtin_clips(sports.get("boxing").clips), "boxing", num_envs=n, device=dev, seed=0, sim=sim)
 w = env.world
 
 
@@ -27,6 +35,16 @@ def timed(fn, k):
     return k * n / (time.perf_counter() - t)
 
 
+def solver_iterations() -> dict:
+    """Per world, the solver iterations of the last substep (MuJoCo-Warp only)."""
+    data = getattr(getattr(w, "solver", None), "mjw_data", None)
+    if data is None or w.batch is not None:
+        return {}
+    it = data.solver_niter.numpy().reshape(-1)
+    return {"niter_mean": float(it.mean()), "niter_p99": float(np.percentile(it, 99)), "niter_max": int(it.max()),
+            "at_limit": float((it >= sim.iterations).mean())}
+
+
 g = torch.Generator(device=env.device).manual_seed(0)
 obs = env.reset()
 rest = env.actions_t.clone()
@@ -34,10 +52,12 @@ noise = lambda: env.step(rest + 0.05 * torch.randn(rest.shape, generator=g, devi
 standing = timed(w.raw_step, steps)  # straight after reset: the reference-state starts (moving poses)
 for _ in range(60):
     noise()  # two seconds of rollout: worlds in motion, some falling and restarting
-rows = {"worlds": n, "device": dev, "raw_after_reset": standing, "env_step": timed(noise, steps)}
+rows = {"worlds": n, "device": dev, "iterations": sim.iterations, "ls_iterations": sim.ls_iterations,
+        "physics_hz": sim.physics_hz, "raw_after_reset": standing, "env_step": timed(noise, steps)}
+rows.update(solver_iterations())
 rows["raw_at_rollout_states"] = timed(w.raw_step, steps)
 from warpduel.bench import bench_one
 from warpduel.config import sport_config
 
-rows["raw_bench_standing"] = bench_one(sport_config("boxing"), n, dev, steps, players=1, repeats=2).raw_steps_per_s
+rows["raw_bench_standing"] = bench_one(sport_config("boxing"), n, dev, steps, players=1, repeats=2, sim=sim).raw_steps_per_s
 print(json.dumps(rows))

@@ -108,6 +108,8 @@ def bench(
     iterations: int = typer.Option(3, help="--train: timed PPO iterations per stage (one more warms up)."),
     profile: Optional[Path] = typer.Option(None, help="--train: write torch.profiler's table of each stage's "
                                            "second iteration to this text file (CUDA kernels on a GPU)."),
+    stages: str = typer.Option("pretrain,transfer", help="--train: which short trainings to time, comma-separated "
+                               "(a transfer simulates its decoder's physics: time other --set sim.… on pretrain alone)."),
 ) -> None:
     """Time the raw Newton control step and the full world step in one run; print both and their ratio.
 
@@ -151,6 +153,11 @@ def bench(
                                         ("--players", players != 2), ("sport.… settings", "sport" in overrides
                                                                         or cfg.sport != sport_config(sport)))
                if given]
+    chosen = [x.strip() for x in stages.split(",") if x.strip()]
+    if not chosen or any(x not in ("pretrain", "transfer") for x in chosen) or len(set(chosen)) < len(chosen):
+        raise WarpduelError(f"--stages takes pretrain and/or transfer, comma-separated, got {stages!r}")
+    if stages != "pretrain,transfer" and not train:
+        raise WarpduelError("--stages chooses the trainings of --train", hint="add --train")
     if train and ignored:
         raise WarpduelError(f"--train trains the shipped {sport} character with its own rollouts; "
                             f"{', '.join(ignored)} would be ignored", hint="drop them, or drop --train")
@@ -160,7 +167,7 @@ def bench(
 
             check_output_path(profile, (".txt",))
             profile.write_text("")
-        _bench_train(cfg.sport.name, worlds, device, iterations, cfg.sim, as_json, profile, ppo_changes)
+        _bench_train(cfg.sport.name, worlds, device, iterations, cfg.sim, as_json, profile, ppo_changes, tuple(chosen))
         return
     rows = []
     with console.status("benchmarking…", spinner="dots") if not as_json else _nullcontext():
@@ -181,7 +188,8 @@ def bench(
 
 
 def _bench_train(sport: str, worlds: Optional[str], device: str, iterations: int, sim, as_json: bool,
-                 profile: Optional[Path] = None, ppo: Optional[dict] = None) -> None:
+                 profile: Optional[Path] = None, ppo: Optional[dict] = None,
+                 stages: tuple = ("pretrain", "transfer")) -> None:
     from warpduel.bench_train import _ppo, bench_training
 
     if iterations < 1:
@@ -193,7 +201,8 @@ def _bench_train(sport: str, worlds: Optional[str], device: str, iterations: int
     rows = []
     for n in counts:
         with console.status(f"training {sport} on {n} worlds…", spinner="dots") if not as_json else _nullcontext():
-            for row in bench_training(sport, n, device, iterations=iterations, sim=sim, profile=profile, ppo=ppo):
+            for row in bench_training(sport, n, device, stages=stages, iterations=iterations, sim=sim, profile=profile,
+                                      ppo=ppo):
                 rows.append(row)
                 if as_json:
                     print(json.dumps(row.as_dict()), flush=True)

@@ -139,3 +139,21 @@ def test_bench_train_refuses_what_it_would_ignore_or_fail_on_later(args, says, c
     out = cli("bench", "--train", "--worlds", "2", "--iterations", "1", "--device", "cpu", *args)
     assert out.returncode == 2 and says in out.stdout + out.stderr and "Traceback" not in out.stderr, out.stderr
     assert "pretrain" not in out.stdout  # no stage ran
+
+
+def test_bench_train_stages_times_the_pretraining_alone_at_physics_a_transfer_would_refuse(cli):
+    # a transfer would refuse these solver limits (its decoder learnt under others): pretrain alone runs them
+    out = cli("bench", "--train", "--stages", "pretrain", "--worlds", "2", "--iterations", "1", "--device", "cpu",
+              "--json", "--set", "sim.iterations=10", "--set", "sim.ls_iterations=5")
+    assert out.returncode == 0, out.stderr
+    rows = [json.loads(line) for line in out.stdout.strip().splitlines()]
+    assert [r["stage"] for r in rows] == ["pretrain"] and rows[0]["samples_per_s"] > 0
+
+
+@pytest.mark.parametrize("args, says", [
+    (["--train", "--stages", "pretrain,bouts"], "--stages takes pretrain and/or transfer"),
+    (["--stages", "pretrain"], "add --train"),
+])
+def test_bench_stages_refuses_unknown_stages_and_needs_train(args, says, cli):
+    out = cli("bench", "--worlds", "2", "--device", "cpu", *args)
+    assert out.returncode == 2 and says in out.stdout + out.stderr and "Traceback" not in out.stderr, out.stderr
