@@ -134,3 +134,29 @@ def test_decoder_anchor_pulls_an_e2e_decoder_back_toward_the_pretrained_one():
     assert all(torch.equal(a, b) for a, b in zip(before, _decoder(policy)))
     with pytest.raises(WarpduelError, match="decoder_anchor"):
         TransferSchedule(decoder_anchor=1.0).validate()
+
+
+def test_exploration_noise_anneals_geometrically_from_the_decoders_sigma():
+    s = TransferSchedule(explore_std_final=0.025, explore_anneal_start=10, explore_anneal_iters=2)
+    assert [s.explore_std(i, 0.1) for i in (0, 10)] == [0.1, 0.1]  # the decoder's σ until the start
+    assert s.explore_std(11, 0.1) == pytest.approx(0.05) and s.explore_std(12, 0.1) == pytest.approx(0.025)
+    assert s.explore_std(500, 0.1) == pytest.approx(0.025)  # then held
+    assert TransferSchedule().explore_std(500, 0.1) == 0.1  # off by default (the paper)
+    env, policy = _toy_policy()
+    log_std = policy.log_std
+    s.apply(policy, 11)
+    assert policy.log_std is log_std  # in place: captured CUDA graphs read this tensor
+    torch.testing.assert_close(policy.log_std.exp(), torch.full_like(log_std, 0.05))
+    policy.log_std.requires_grad_(True)
+    with pytest.raises(WarpduelError, match="learn theirs"):
+        s.apply(policy, 12)
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"explore_std_final": -0.1}, "explore_std_final"),
+    ({"explore_std_final": 0.05, "explore_anneal_iters": 0}, "explore_anneal_iters"),
+    ({"explore_anneal_start": -1}, "explore_anneal_start"),
+])
+def test_inconsistent_annealing(kwargs, match):
+    with pytest.raises(WarpduelError, match=match):
+        TransferSchedule(**kwargs).validate()

@@ -216,3 +216,30 @@ def test_decoder_anchor_pulls_toward_the_pretrained_decoder_across_a_resume(tmp_
     resumed = run("pulled", 0.5, 2, resume=True)
     assert all(torch.equal(straight[k], resumed[k]) for k in pretrained)
     assert any(not torch.equal(straight[k], pulled[k]) for k in pretrained)
+
+
+def test_exploration_noise_annealing_plays_each_iterations_sigma_and_resumes_exactly(tmp_path, cli):
+    """--set schedule.explore_std_final: each iteration's rollout explores with the annealed σ (the
+    metric), the players keep the last one, and a resumed run goes on as an unbroken one."""
+    import json
+
+    path, _ = _decoder(tmp_path, "fencing", action_std=0.08)
+    anneal = ("--set", "schedule.explore_std_final=0.02", "--set", "schedule.explore_anneal_start=1",
+              "--set", "schedule.explore_anneal_iters=2")
+
+    def run(name, iterations, *extra):
+        out = cli("transfer", "--sport", "fencing", "--from", str(path), "--worlds", "2", "--seed", "2",
+                  "--iterations", str(iterations), "--run-dir", str(tmp_path / name), "--device", "cpu",
+                  "--shared-policy", *TINY, *extra)
+        assert out.returncode == 0, out.stderr
+        rows = [json.loads(line) for line in (tmp_path / name / "metrics.jsonl").read_text().splitlines()]
+        saved = torch.load(tmp_path / name / "checkpoints" / "player_shared.pt", weights_only=True)
+        return rows, saved["state_dict"]
+
+    rows, player = run("straight", 4, *anneal)
+    assert [r["shared/explore_std"] for r in rows] == pytest.approx([0.08, 0.08, 0.04, 0.02])
+    torch.testing.assert_close(player["log_std"].exp(), torch.full((51,), 0.02))
+    run("resumed", 2, *anneal)
+    rows_r, player_r = run("resumed", 4, "--resume")
+    assert [r["shared/explore_std"] for r in rows_r] == pytest.approx([0.08, 0.08, 0.04, 0.02])
+    assert all(torch.equal(player[k], player_r[k]) for k in player)

@@ -125,10 +125,13 @@ def keep_decoder(run_dir: str | Path, pretrain: str | Path, force: bool = False)
                 raise WarpduelError(f"{path}: its decoder does not fit {run}'s players ({key}: "
                                     f"{tuple(value.shape)} vs {None if theirs is None else tuple(theirs.shape)})")
         std = float(torch.exp(part["log_std"].float()).mean()) if "log_std" in part else None
-        want = float(decoder.get("meta", {}).get("action_std", 0.1))
+        start = float(decoder.get("meta", {}).get("action_std", 0.1))
+        # the σ of the last iteration trained (annealed, if the run anneals)
+        want = cfg.schedule.explore_std(max(int(latest.get("iteration", 0)) - 1, 0), start)
         if std is not None and abs(std - want) > 1e-3 * want:
-            raise WarpduelError(f"{path}: a decoder trained with noise std {want}, {run}'s players explore "
-                                f"with {std:.4g}")
+            annealed = f" (annealed to {want:.4g} by the run's last iteration)" if want != start else ""
+            raise WarpduelError(f"{path}: a decoder trained with noise std {start}{annealed}, {run}'s players "
+                                f"explore with {std:.4g}")
     from warpduel.ship import compact_checkpoint
 
     return compact_checkpoint(path, run / STARTING_DECODER, meta={"kept_from": str(pretrain)})

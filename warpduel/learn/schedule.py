@@ -2,10 +2,14 @@
 every M iterations between Enc-Dec-e2e and Enc-only. ``enc-only`` and ``e2e`` are the two
 constant schedules of the paper's comparison. ``decoder_anchor`` (ours, off by default) pulls a
 decoder trained end to end back toward the pretrained one after every e2e iteration: the
-co-trained decoders of our CPU campaign drifted into motions that topple (docs/training.md)."""
+co-trained decoders of our CPU campaign drifted into motions that topple (docs/training.md).
+``explore_std_final`` (ours, off by default) anneals the players' exploration noise geometrically
+from the decoder's σ: bouts play the mean action, and a policy trained only under the full noise can
+lose what its mean action does (docs/training.md#exploration-noise-annealing)."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import torch
@@ -21,6 +25,9 @@ class TransferSchedule:
     enc_only_iters: int = 300
     alternate_every: int = 50
     decoder_anchor: float = 0.0  # per e2e iteration, this fraction of the decoder's drift is undone
+    explore_std_final: float = 0.0  # 0 = off (the decoder's σ throughout, the paper); else the σ reached
+    explore_anneal_start: int = 0  # the iteration the annealing starts at
+    explore_anneal_iters: int = 500  # iterations from the decoder's σ to explore_std_final
 
     def validate(self) -> None:
         if self.mode not in MODES:
@@ -33,6 +40,12 @@ class TransferSchedule:
             raise WarpduelError(f"schedule.decoder_anchor must be in [0, 1), got {self.decoder_anchor}",
                                 hint="the fraction of the decoder's drift from the pretrained one undone per "
                                      "e2e iteration, e.g. 0.01; 0 = off (the paper)")
+        if self.explore_std_final < 0 or not math.isfinite(self.explore_std_final):
+            raise WarpduelError(f"schedule.explore_std_final must be ≥ 0, got {self.explore_std_final}",
+                                hint="the exploration σ the annealing ends at, e.g. 0.05; 0 = off (the decoder's σ)")
+        if self.explore_anneal_start < 0 or self.explore_anneal_iters < 1:
+            raise WarpduelError("schedule.explore_anneal_start must be ≥ 0 and schedule.explore_anneal_iters ≥ 1, "
+                                f"got {self.explore_anneal_start} and {self.explore_anneal_iters}")
         if self.mode != "alternating" and (self.enc_only_iters, self.alternate_every) != (300, 50):
             raise WarpduelError(f"--enc-only-iters/--alternate-every only apply to --schedule alternating, "
                                 f"not {self.mode!r}", hint="drop them or use --schedule alternating")
@@ -50,6 +63,25 @@ class TransferSchedule:
         """Whether ``iteration`` begins an e2e phase after an Enc-only one."""
         return iteration > 0 and self.phase(iteration) == "e2e" and self.phase(iteration - 1) == "enc-only"
 
+    def explore_std(self, iteration: int, start_std: float) -> float:
+        """The exploration σ of ``iteration``: ``start_std`` (the decoder's) until the annealing starts,
+        then geometrically to ``explore_std_final`` over ``explore_anneal_iters``, then that."""
+        if self.explore_std_final == 0.0:
+            return start_std
+        done = min(1.0, max(0.0, (iteration - self.explore_anneal_start) / self.explore_anneal_iters))
+        return start_std * (self.explore_std_final / start_std) ** done
+
+    def set_noise(self, policy, iteration: int) -> None:
+        """``policy``'s σ for ``iteration`` (in place: captured CUDA graphs read the same tensor). A
+        function of the iteration alone, so a resumed run continues the annealing exactly."""
+        if self.explore_std_final == 0.0:
+            return
+        if policy.log_std.requires_grad:
+            raise WarpduelError("schedule.explore_std_final anneals a constant noise; these players learn theirs",
+                                hint="set policy.learn_std = false or schedule.explore_std_final = 0")
+        with torch.no_grad():
+            policy.log_std.fill_(math.log(self.explore_std(iteration, policy.cfg.action_std)))
+
     def apply(self, policy, iteration: int, ppo=None) -> str:
         """Freeze or unfreeze ``policy``'s motor decoder for ``iteration``; returns the phase. ``ppo``
         (its learner) takes up the phase's learning rate, and where the decoder is unfrozen restarts
@@ -58,6 +90,7 @@ class TransferSchedule:
         since moved away from."""
         phase = self.phase(iteration)
         policy.freeze_decoder(phase == "enc-only")
+        self.set_noise(policy, iteration)
         if ppo is not None:
             ppo.enter_phase(phase)  # each phase's own learning rate
             if self.unfreezes_at(iteration):

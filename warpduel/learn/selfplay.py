@@ -135,6 +135,7 @@ class SelfPlayTrainer:
             phases = [None] * len(self.learners)  # None: no update beside this rollout
             for i, learner in enumerate(self.learners):
                 learner.sync_behaviour()
+                self.schedule.set_noise(learner.behaviour, self.iteration)  # this rollout's σ (annealing)
                 if learner.pipeline.waiting:
                     phases[i] = self.schedule.phase(learner.pipeline.tag)
                     learner.start_update(*self._update_steps(i, learner.pipeline.tag))
@@ -177,6 +178,8 @@ class SelfPlayTrainer:
             usage = learner.buffer.omega_prev.mean(dim=(0, 1))
             self.comm.all_reduce_mean_(usage)
             seat_metrics.update({f"expert_{i}": float(u) for i, u in enumerate(usage)})
+            if self.schedule.explore_std_final > 0:  # the σ this iteration's rollout explored with
+                seat_metrics["explore_std"] = float(learner.behaviour.log_std.exp().mean())
             if phase is not None:  # (overlapped: the phase of the update that ran, if one did)
                 seat_metrics["decoder_frozen"] = float(phase == "enc-only")
             metrics.update({f"{name}/{k}": v for k, v in seat_metrics.items()})
