@@ -164,8 +164,12 @@ case ${1:-} in
       --set ppo.overlap_update=$ov 2>"$OUT/bench_solver_$ov.err" \
       | sed "s|^{|{\"overlap_update\": $ov, \"solver\": \"$lim\", |" | tee -a "$OUT/bench_train_solver.jsonl"; done
     echo "solver took $(( SECONDS - t0 )) s" ;;
+  issue17)  # overlap, then solver (without its 100/50 row: overlap times that one) in what is left of one call
+    t0=$SECONDS; total=${BUDGET_S:-560}
+    BUDGET_S=$(( total * 3 / 5 )) bash "$0" overlap
+    BUDGET_S=$(( total - (SECONDS - t0) )) LIMITS=${LIMITS:-"10/5 5/3"} bash "$0" solver ;;
   pretrain-both)
     train pretrain boxing pre_boxing "${PRE_MIN:-3}" --motion .data/boxing_cmu.npz --config $PRE
     train pretrain fencing pre_fencing "${PRE_MIN2:-2.5}" --config $PRE ;;
-  *) echo "usage: $0 first|second|third|pretrain-both|pre-pair|transfer-pair|transfer-one|transfer-bouts|all-short|solo-ratio|bouts|bench-settings|bench-default|bench-compare|graphs|overlap|solver"; exit 2 ;;
+  *) echo "usage: $0 first|second|third|pretrain-both|pre-pair|transfer-pair|transfer-one|transfer-bouts|all-short|solo-ratio|bouts|bench-settings|bench-default|bench-compare|graphs|overlap|solver|issue17"; exit 2 ;;
 esac
