@@ -426,3 +426,48 @@ def test_the_update_runs_on_the_processes_cores_and_the_rollout_on_one_thread():
     finally:
         cpu_threads.configure(1)
         torch.set_num_threads(before)
+
+
+def test_a_resume_without_adams_moments_reestimates_them_before_learning():
+    """ppo.moment_warmup_steps: loading a PPO state without the optimiser (a compact store) runs the
+    next updates at learning rate 0, so only Adam's moments move, until that many minibatch steps
+    have run; then the saved rate (the adaptive rule left alone meanwhile). A full state is as before,
+    and a checkpoint taken mid-warm-up resumes it."""
+    cfg = dataclasses.replace(TOY_PPO, epochs=2, minibatch_size=256, steps_per_env=8, adaptive_lr=True,
+                              moment_warmup_steps=5)  # 16 worlds × 8 steps = 128 samples: 2 steps per update
+    tr = toy_trainer(num_envs=16, ppo=cfg)
+    tr.train_iteration()
+    state = tr.ppo.state_dict()
+    saved_lr = state["lr"]
+    compact = {k: v for k, v in state.items() if k != "optimizer"}
+
+    fresh = toy_trainer(num_envs=16, ppo=cfg)
+    fresh.policy.load_state_dict(tr.policy.state_dict())
+    fresh.ppo.load_state_dict(compact)
+    # (the critic's output layer also follows the value normalisation's statistics: PopArt)
+    actor = lambda pol: [p for n, p in pol.named_parameters() if not n.startswith("critic.")]  # noqa: E731
+    weights = [p.detach().clone() for p in actor(fresh.policy)]
+    m = fresh.train_iteration()
+    assert m["lr"] == 0.0 and m["moment_warmup_left"] == 3
+    assert all(torch.equal(a, b) for a, b in zip(weights, actor(fresh.policy)))  # nothing learnt
+    assert all(s["exp_avg_sq"].abs().sum() > 0 for s in fresh.ppo.optimizer.state.values())  # moments did
+
+    mid = fresh.ppo.state_dict()  # a checkpoint mid-warm-up: the rate it will learn at, the steps left
+    assert mid["lr"] == saved_lr and mid["moment_warmup_left"] == 3
+    m = fresh.train_iteration()
+    assert m["moment_warmup_left"] == 1 and m["lr"] == 0.0
+    m = fresh.train_iteration()  # the warm-up's last step: the saved rate from then on
+    assert m["moment_warmup_left"] == 0 and fresh.ppo.lr == saved_lr
+    m = fresh.train_iteration()
+    assert "moment_warmup_left" not in m and m["lr"] != 0.0
+    assert not all(torch.equal(a, b) for a, b in zip(weights, actor(fresh.policy)))
+
+    again = toy_trainer(num_envs=16, ppo=cfg)
+    again.ppo.load_state_dict(mid)
+    assert again.ppo.lr == 0.0 and again.ppo.target_lr == saved_lr
+    exact = toy_trainer(num_envs=16, ppo=cfg)
+    exact.ppo.load_state_dict(state)  # with Adam's moments: no warm-up
+    assert exact.ppo.lr == saved_lr and "moment_warmup_left" not in exact.train_iteration()
+    off = toy_trainer(num_envs=16, ppo=dataclasses.replace(cfg, moment_warmup_steps=0))
+    off.ppo.load_state_dict(compact)
+    assert off.ppo.lr == saved_lr

@@ -54,6 +54,10 @@ class PPOConfig:
     # A learning change, off by default (docs/training.md#overlapped-update): each iteration's update
     # learns from the previous iteration's samples while this iteration's rollout runs beside it.
     overlap_update: bool = False
+    # After a resume without Adam's moments (a compact campaign store), the first updates, until this
+    # many minibatch steps have run, only re-estimate the moments (learning rate 0): Adam's first steps
+    # from fresh moments move every weight by about the full rate (docs/training.md#resuming-a-compact-store).
+    moment_warmup_steps: int = 100
 
     def samples_per_iter(self, num_envs: int, world_size: int = 1) -> int:
         """Samples one iteration collects on all ranks together."""
@@ -70,6 +74,8 @@ class PPOConfig:
             raise WarpduelError("ppo.clip and ppo.lr must be positive")
         if self.epochs < 1 or self.minibatch_size < 1 or self.steps_per_env < 1:
             raise WarpduelError("ppo.epochs, ppo.minibatch_size and ppo.steps_per_env must be ≥ 1")
+        if self.moment_warmup_steps < 0:
+            raise WarpduelError(f"ppo.moment_warmup_steps must be ≥ 0 (0 = off), got {self.moment_warmup_steps}")
         if not 0.0 < self.value_norm_rate <= 1.0:
             raise WarpduelError(f"ppo.value_norm_rate must be in (0, 1], got {self.value_norm_rate}")
         for name in ("value_clip", "max_grad_norm"):

@@ -81,6 +81,9 @@ class PPO:
         self._graph = GraphedStep(self._static_step, lambda: self.optimizer.zero_grad(set_to_none=True))
         self._phase: str | None = None  # the transfer phase being trained, and the lr each one ended at
         self._phase_lr: dict[str, float] = {}
+        # Minibatch steps of moment warm-up left (ppo.moment_warmup_steps after a resume without
+        # Adam's moments) and the rate to learn at once they are done; the live rate is 0 meanwhile.
+        self._warmup_left, self._warm_lr = 0, 0.0
         self._static: dict[str, Any] = {}
         # Minibatch order: the *same* seed on every rank (not seed+rank). Ranks hold different
         # data, so identical index patterns cost nothing, and it lets `emulate_ranks` reproduce
@@ -99,9 +102,21 @@ class PPO:
         for g in self.optimizer.param_groups:
             g["lr"] = lr
 
+    def _aim_lr(self, lr: float) -> None:
+        """The rate to learn at: now, or once the moment warm-up is over."""
+        if self._warmup_left > 0:
+            self._warm_lr = float(lr)
+        else:
+            self._set_lr(lr)
+
+    @property
+    def target_lr(self) -> float:
+        """The learning rate (during a moment warm-up: the one it ends at)."""
+        return self._warm_lr if self._warmup_left > 0 else self.lr
+
     def set_lr(self, lr: float) -> None:
         """Restart the learning rate at ``lr`` (a resumed run given a new ppo.lr)."""
-        self._set_lr(float(lr))
+        self._aim_lr(float(lr))
         self._phase_lr.clear()
 
     def enter_phase(self, phase: str) -> None:
@@ -113,9 +128,9 @@ class PPO:
         if phase == self._phase or not self.cfg.adaptive_lr:
             return
         if self._phase is not None:
-            self._phase_lr[self._phase] = self.lr
+            self._phase_lr[self._phase] = self.target_lr
             cfg = self.cfg  # (a resumed run may have changed the clamps)
-            self._set_lr(min(cfg.lr_max, max(cfg.lr_min, self._phase_lr.get(phase, cfg.lr))))
+            self._aim_lr(min(cfg.lr_max, max(cfg.lr_min, self._phase_lr.get(phase, cfg.lr))))
         self._phase = phase
 
     def _minibatches(self, n_local: int, device) -> torch.Tensor:
@@ -201,7 +216,7 @@ class PPO:
         # device accumulators (no sync per step); a graph replays into its own
         if self.graphed:
             sums = self._prepare_graph(data, epochs.shape[-1], old_log_std)
-            key = (self._static["shapes"], tuple(p.requires_grad for p in policy.parameters()))
+            key = (self._static["shapes"], tuple(p.requires_grad for p in policy.parameters()), self._warmup_left > 0)
         else:
             sums = torch.zeros(6, device=device, dtype=torch.float64)
         for minibatches in epochs:
@@ -237,6 +252,11 @@ class PPO:
         cfg, comm, policy = self.cfg, self.comm, self.policy
         sums, n_steps, obs_moments = pending["sums"], pending["n_steps"], pending["obs_moments"]
         self._check_finite(sums, pending["params"])
+        warming = self._warmup_left > 0
+        if warming:
+            self._warmup_left = max(0, self._warmup_left - n_steps)
+            if self._warmup_left == 0:
+                self._set_lr(self._warm_lr)
         if obs_moments is not None and getattr(policy, "obs_norm", None) is not None:
             policy.obs_norm.update(comm.all_reduce_moments(obs_moments))
         m = (sums / max(n_steps, 1)).tolist()
@@ -248,6 +268,8 @@ class PPO:
         local = dict(zip(("policy_loss", "value_loss", "entropy", "approx_kl", "clip_frac", "grad_norm"), m))
         metrics = comm.reduce_metrics(local)
         metrics.update(lr=self.lr, explained_variance=explained, minibatch_steps=float(n_steps))
+        if warming:  # steps of it still to run after this update (its lr was 0)
+            metrics["moment_warmup_left"] = float(self._warmup_left)
         if cfg.value_norm:
             metrics.update(value_loc=float(policy.value_loc), value_scale=float(policy.value_scale))
         return metrics
@@ -303,7 +325,7 @@ class PPO:
                 torch.nn.utils.clip_grad_norm_(critic, cfg.max_grad_norm)
         else:
             grad_norm = torch.zeros((), device=sums.device)
-        if cfg.adaptive_lr:
+        if cfg.adaptive_lr and self._warmup_left == 0:  # (a moment warm-up keeps its rate of 0)
             if self.graphed:
                 self._adapt_lr_on_device(kl)
             else:
@@ -366,8 +388,8 @@ class PPO:
                          for i, st in opt["state"].items()},
                "param_groups": [{**g, "lr": float(g["lr"]), "capturable": False, "fused": None}
                                 for g in opt["param_groups"]]}
-        return {"optimizer": opt, "generator": self.generator.get_state(), "lr": self.lr, "phase": self._phase,
-                "phase_lr": dict(self._phase_lr)}
+        return {"optimizer": opt, "generator": self.generator.get_state(), "lr": self.target_lr, "phase": self._phase,
+                "phase_lr": dict(self._phase_lr), "moment_warmup_left": self._warmup_left}
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         if "optimizer" in state:
@@ -381,7 +403,11 @@ class PPO:
                     st["step"] = st["step"].detach().to(device=device, dtype=torch.float32)
         # (a compact campaign checkpoint, warpduel.campaign, has no "optimizer": fresh Adam moments)
         # (full checkpoints from before 2026-12-16 have no "lr": their optimiser's groups hold it)
-        self._set_lr(float(state["lr"] if "lr" in state else state["optimizer"]["param_groups"][0]["lr"]))
+        lr = float(state["lr"] if "lr" in state else state["optimizer"]["param_groups"][0]["lr"])
+        self._warmup_left = int(state.get("moment_warmup_left", 0)) if "optimizer" in state \
+            else self.cfg.moment_warmup_steps  # fresh moments: re-estimate them before learning
+        self._warm_lr = lr
+        self._set_lr(0.0 if self._warmup_left > 0 else lr)
         self._graph.invalidate()  # the captured step read the optimiser state just replaced
         self.generator.set_state(state["generator"].cpu())
         self._phase, self._phase_lr = state.get("phase"), dict(state.get("phase_lr", {}))  # older files: none
