@@ -4,7 +4,7 @@ the same raw step on worlds whose states come from an imitation rollout (referen
 exploration noise), then the env step itself; on MuJoCo-Warp also the solver's iterations per world at
 those states (the solver loop of a batch runs until its slowest world converges or hits the limit).
     python3 bench/raw_at_training_states.py [WORLDS] [STEPS] [--set sim.iterations=10 ...]"""
-import json, sys, time
+import argparse, json, time
 
 import numpy as np
 import torch
@@ -15,11 +15,13 @@ from warpduel.config import SimConfig, parse_overrides, replace_from_mapping
 from warpduel.envs.imitation import ImitationEnv
 from warpduel.motion.builtin import builtin_clips
 
-args = sys.argv[1:]
-sets = [args[i + 1] for i, a in enumerate(args) if a == "--set"]
-plain = [a for i, a in enumerate(args) if a != "--set" and (i == 0 or args[i - 1] != "--set")]
-n, steps = (int(a) for a in (plain + ["4096", "24"])[:2])
-sim = replace_from_mapping(SimConfig(), parse_overrides(sets).get("sim", {}), "--set sim")
+ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+ap.add_argument("worlds", type=int, nargs="?", default=4096)
+ap.add_argument("steps", type=int, nargs="?", default=24)
+ap.add_argument("--set", action="append", default=[], help="a sim setting, e.g. sim.iterations=10")
+args = ap.parse_args()
+n, steps = args.worlds, args.steps
+sim = replace_from_mapping(SimConfig(), parse_overrides(args.set).get("sim", {}), "--set sim")
 dev = "cuda:0" if torch.cuda.is_available() else "cpu"
 env = ImitationEnv(builtin_clips(sports.get("boxing").clips), "boxing", num_envs=n, device=dev, seed=0, sim=sim)
 w = env.world

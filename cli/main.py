@@ -156,7 +156,7 @@ def bench(
     chosen = [x.strip() for x in stages.split(",") if x.strip()]
     if not chosen or any(x not in ("pretrain", "transfer") for x in chosen) or len(set(chosen)) < len(chosen):
         raise WarpduelError(f"--stages takes pretrain and/or transfer, comma-separated, got {stages!r}")
-    if stages != "pretrain,transfer" and not train:
+    if tuple(chosen) != ("pretrain", "transfer") and not train:
         raise WarpduelError("--stages chooses the trainings of --train", hint="add --train")
     if train and ignored:
         raise WarpduelError(f"--train trains the shipped {sport} character with its own rollouts; "
