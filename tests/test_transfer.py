@@ -243,3 +243,42 @@ def test_exploration_noise_annealing_plays_each_iterations_sigma_and_resumes_exa
     rows_r, player_r = run("resumed", 4, "--resume")
     assert [r["shared/explore_std"] for r in rows_r] == pytest.approx([0.08, 0.08, 0.04, 0.02])
     assert all(torch.equal(player[k], player_r[k]) for k in player)
+
+
+def test_keep_players_every_keeps_past_players_to_bout(tmp_path):
+    """keep_players_every: the players of every such iteration stay under checkpoints/players/N/,
+    as the latest were at that iteration, and a resumed run may switch it on."""
+    path, _ = _decoder(tmp_path, "boxing")
+    ppo = PPOConfig(steps_per_env=16, minibatch_size=16, epochs=1, lr=1e-3)
+    cfg = TransferConfig(sport="boxing", source=str(path), worlds=2, iterations=4, seed=3, checkpoint_every=1,
+                         keep_players_every=2, schedule=TransferSchedule("e2e"), ppo=ppo)
+    run = tmp_path / "run"
+    transfer(cfg, run)
+    kept = run / "checkpoints" / "players"
+    assert sorted(p.name for p in kept.iterdir()) == ["2", "4"]
+    for seat in ("red", "blue"):
+        assert (kept / "4" / f"player_{seat}.pt").read_bytes() == (run / "checkpoints" / f"player_{seat}.pt").read_bytes()
+        two = torch.load(kept / "2" / f"player_{seat}.pt", weights_only=True)["state_dict"]
+        four = torch.load(kept / "4" / f"player_{seat}.pt", weights_only=True)["state_dict"]
+        assert any(not torch.equal(two[k], four[k]) for k in two)  # trained in between
+    from warpduel.campaign import pack
+
+    pack(run, tmp_path / "store")
+    assert not (tmp_path / "store" / "checkpoints" / "players").exists()  # a compact store leaves them out
+    with pytest.raises(WarpduelError, match="multiple of checkpoint_every"):
+        dataclasses.replace(cfg, checkpoint_every=2, keep_players_every=3).validate()
+    with pytest.raises(WarpduelError, match="multiple of checkpoint_every"):
+        dataclasses.replace(cfg, keep_players_every=-1).validate()
+
+
+def test_a_resumed_run_may_start_keeping_players(tmp_path, cli):
+    path, _ = _decoder(tmp_path, "fencing")
+    common = ("transfer", "--sport", "fencing", "--from", str(path), "--worlds", "2", "--run-dir", str(tmp_path / "r"),
+              "--device", "cpu", "--shared-policy", *TINY, "--set", "checkpoint_every=1")
+    assert (out := cli(*common, "--iterations", "1")).returncode == 0, out.stderr
+    assert not (tmp_path / "r" / "checkpoints" / "players").exists()
+    out = cli(*common, "--iterations", "2", "--resume", "--set", "keep_players_every=1")
+    assert out.returncode == 0, out.stderr
+    assert (tmp_path / "r" / "checkpoints" / "players" / "2" / "player_shared.pt").is_file()
+    bad = cli(*common, "--iterations", "3", "--resume", "--set", "keep_players_every=-2")
+    assert bad.returncode != 0 and "multiple of checkpoint_every" in bad.stderr and "Traceback" not in bad.stderr

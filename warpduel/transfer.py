@@ -6,6 +6,7 @@ the Enc-only / e2e / alternating schedule. Run directories and checkpoints as in
 from __future__ import annotations
 
 import dataclasses
+import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
@@ -19,6 +20,8 @@ from warpduel.learn.schedule import TransferSchedule
 from warpduel.players import (build_player_policy, check_decoder, check_legacy_settings, decoder_origin, read_decoder,
                               resolve_decoder, save_player)
 
+KEPT_PLAYERS = "players"  # checkpoints/players/ITERATION/: past players kept by keep_players_every
+
 
 @dataclass(frozen=True)
 class TransferConfig:
@@ -29,6 +32,10 @@ class TransferConfig:
     seed: int = 0
     shared_policy: bool = False
     checkpoint_every: int = 50
+    # every this many iterations (a multiple of checkpoint_every) also keep the players as
+    # checkpoints/players/ITERATION/player_SEAT.pt, to bout past iterations: self-play's training
+    # metrics can stay flat while what the players do in a bout changes (docs/training.md#keeping-past-players)
+    keep_players_every: int = 0  # 0 = off
     schedule: TransferSchedule = field(default_factory=TransferSchedule)
     sim: SimConfig = field(default_factory=SimConfig)
     ppo: PPOConfig = field(default_factory=PPOConfig)
@@ -53,6 +60,11 @@ class TransferConfig:
                                 hint="pass --from RUN_DIR (or its checkpoints/decoder.pt)")
         if self.worlds < 1 or self.iterations < 0 or self.checkpoint_every < 1:
             raise WarpduelError("worlds and checkpoint_every must be positive, iterations non-negative")
+        if self.keep_players_every < 0 or (self.keep_players_every and self.keep_players_every % self.checkpoint_every):
+            raise WarpduelError(f"keep_players_every must be 0 (off) or a multiple of checkpoint_every "
+                                f"({self.checkpoint_every}), got {self.keep_players_every}",
+                                hint="players are saved at checkpoints, e.g. --set keep_players_every="
+                                     f"{self.checkpoint_every * 2}")
         self.schedule.validate()
         self.pool.validate()
         if self.pool.enabled:
@@ -152,9 +164,14 @@ def transfer(cfg: TransferConfig, run_dir: str | Path, *, device: str = "cpu", r
                                   pool=cfg.pool)
 
         def save_players() -> None:
+            keep = cfg.keep_players_every and trainer.iteration % cfg.keep_players_every == 0
             for name, policy in zip(trainer.names(), policies):
-                save_player(runner.checkpoints / f"player_{name}.pt", cfg.sport, env.obs_dim, policy,
-                            sim=cfg.sim.dynamics())
+                path = runner.checkpoints / f"player_{name}.pt"
+                save_player(path, cfg.sport, env.obs_dim, policy, sim=cfg.sim.dynamics())
+                if keep:
+                    kept = runner.checkpoints / KEPT_PLAYERS / str(trainer.iteration) / path.name
+                    kept.parent.mkdir(parents=True, exist_ok=True)
+                    shutil.copyfile(path, kept)
 
         metrics = runner.train(trainer, save_extra=save_players, extra_metrics=lambda m: m.update(env.consume_stats()),
                                on_iteration=on_iteration, time_limit_s=time_limit_s)

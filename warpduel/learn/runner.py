@@ -35,7 +35,7 @@ from warpduel.learn.rundir import RunDir, config_to_dict
 # What a resumed run may change: how it learns from here on, not what it simulates or the shape
 # of what it saved (worlds, sport, policy, physics, seed stay as saved). The transfer schedule only
 # says which iterations train the decoder: a campaign may, e.g., freeze a drifting decoder from here.
-RESUMABLE_CHANGES = ("ppo", "checkpoint_every", "boxing", "fencing", "schedule")
+RESUMABLE_CHANGES = ("ppo", "checkpoint_every", "keep_players_every", "boxing", "fencing", "schedule")
 # Fields of the other sections that do not change what is simulated: how many cores step it.
 RESUMABLE_FIELDS = {"sim": ("cpu_threads",)}
 
