@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import shutil
 
 import pytest
 import torch
@@ -263,8 +264,12 @@ def test_keep_players_every_keeps_past_players_to_bout(tmp_path):
         assert any(not torch.equal(two[k], four[k]) for k in two)  # trained in between
     from warpduel.campaign import pack
 
-    pack(run, tmp_path / "store")
-    assert not (tmp_path / "store" / "checkpoints" / "players").exists()  # a compact store leaves them out
+    store = tmp_path / "store"
+    pack(run, store)
+    assert not (store / "checkpoints" / "players").exists()  # a compact store leaves them out
+    shutil.copytree(kept, store / "checkpoints" / "players")  # as a store resumed in place would keep them
+    pack(run, store, force=True)
+    assert not (store / "checkpoints" / "players").exists()
     with pytest.raises(WarpduelError, match="multiple of checkpoint_every"):
         dataclasses.replace(cfg, checkpoint_every=2, keep_players_every=3).validate()
     with pytest.raises(WarpduelError, match="multiple of checkpoint_every"):

@@ -16,6 +16,7 @@ from pathlib import Path
 
 from warpduel.errors import WarpduelError
 from warpduel.learn.checkpoint import atomic_torch_save, read_checkpoint
+from warpduel.learn.rundir import KEPT_PLAYERS
 
 RUN_FILES = ("config.toml", "metrics.jsonl", "warm_start.jsonl", "track.json", "decoder_source.pt")
 
@@ -74,6 +75,8 @@ def _write_store(src: Path, out: Path, payload: dict, half: bool) -> dict[str, i
 
     for stale in (out / "checkpoints").glob("*.pt"):
         stale.unlink()
+    # past players a run resumed in DEST kept (transfer's keep_players_every): not part of a store
+    shutil.rmtree(out / "checkpoints" / KEPT_PLAYERS, ignore_errors=True)
     written = {}
     for name in RUN_FILES:
         if not (src / name).is_file():

@@ -11,16 +11,16 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
+from warpduel.atomic import atomic_output
 from warpduel.config import SimConfig, check_seed, read_toml, replace_from_mapping, sport_config
 from warpduel.envs.competition_config import BoxingConfig, FencingConfig
 from warpduel.errors import WarpduelError
 from warpduel.learn.config import PPOConfig, upgrade_run_settings
 from warpduel.learn.pool import PoolConfig
+from warpduel.learn.rundir import KEPT_PLAYERS
 from warpduel.learn.schedule import TransferSchedule
 from warpduel.players import (build_player_policy, check_decoder, check_legacy_settings, decoder_origin, read_decoder,
                               resolve_decoder, save_player)
-
-KEPT_PLAYERS = "players"  # checkpoints/players/ITERATION/: past players kept by keep_players_every
 
 
 @dataclass(frozen=True)
@@ -130,8 +130,6 @@ def starting_decoder(cfg: TransferConfig, run_dir: Path, resume: bool) -> Path:
 def keep_starting_decoder(decoder_path: Path, run_dir: Path, resume: bool) -> None:
     """A copy of the decoder in the run directory (its provenance, and what ``--resume`` reads);
     a run resumed without one (written before runs kept it) gets its ``--from``'s now."""
-    import shutil
-
     kept = run_dir / STARTING_DECODER
     if not resume or not kept.is_file():
         shutil.copyfile(decoder_path, kept)
@@ -171,7 +169,8 @@ def transfer(cfg: TransferConfig, run_dir: str | Path, *, device: str = "cpu", r
                 if keep:
                     kept = runner.checkpoints / KEPT_PLAYERS / str(trainer.iteration) / path.name
                     kept.parent.mkdir(parents=True, exist_ok=True)
-                    shutil.copyfile(path, kept)
+                    with atomic_output(kept) as tmp:  # a kill mid-copy leaves no truncated player
+                        shutil.copyfile(path, tmp)
 
         metrics = runner.train(trainer, save_extra=save_players, extra_metrics=lambda m: m.update(env.consume_stats()),
                                on_iteration=on_iteration, time_limit_s=time_limit_s)

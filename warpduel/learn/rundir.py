@@ -20,6 +20,9 @@ import tomli_w
 
 from warpduel.errors import WarpduelError
 
+# checkpoints/KEPT_PLAYERS/ITERATION/player_SEAT.pt: past players a transfer keeps (keep_players_every)
+KEPT_PLAYERS = "players"
+
 
 def config_to_dict(cfg: Any) -> Any:
     """Dataclasses → plain dicts that TOML can hold (tuples become lists, None is dropped)."""
