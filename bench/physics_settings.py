@@ -102,6 +102,19 @@ def raw_rate(sim: SimConfig, device: str, worlds: int, steps: int = 10) -> float
     return worlds * steps / (time.perf_counter() - t)
 
 
+def measure(sim: SimConfig, device: str, stability_worlds: int = 64, stability_seconds: float = 30.0,
+            rate_worlds: int = 64) -> dict:
+    """One setting's row: tracking, stand, strikes, stability and raw rate."""
+    nonfinite, world_s = stability(sim, device, stability_worlds, stability_seconds)
+    return {"track_boxing": round(tracking("boxing", sim, device), 4),
+            "track_fencing": round(tracking("fencing", sim, device), 4),
+            "stand_min_height": round(stand(sim, device), 4),
+            "jab_peak_n": round(strike(BOXING, "l", 0.21, PUNCH, sim, device), 1),
+            "lunge_peak_n": round(strike(FENCING, "r", -0.21, THRUST, sim, device), 1),
+            "nonfinite_worlds": nonfinite, "world_seconds": world_s,
+            "raw_steps_per_s": round(raw_rate(sim, device, rate_worlds), 1), "device": device}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--device", default="cpu")
@@ -114,15 +127,8 @@ def main() -> None:
     for text in args.settings:
         hz, it, ls = (int(v) for v in text.split(":"))
         sim = SimConfig(physics_hz=hz, iterations=it, ls_iterations=ls)
-        nonfinite, world_s = stability(sim, args.device, args.stability_worlds, args.stability_seconds)
         row = {"physics_hz": hz, "iterations": it, "ls_iterations": ls,
-               "track_boxing": round(tracking("boxing", sim, args.device), 4),
-               "track_fencing": round(tracking("fencing", sim, args.device), 4),
-               "stand_min_height": round(stand(sim, args.device), 4),
-               "jab_peak_n": round(strike(BOXING, "l", 0.21, PUNCH, sim, args.device), 1),
-               "lunge_peak_n": round(strike(FENCING, "r", -0.21, THRUST, sim, args.device), 1),
-               "nonfinite_worlds": nonfinite, "world_seconds": world_s,
-               "raw_steps_per_s": round(raw_rate(sim, args.device, args.rate_worlds), 1), "device": args.device}
+               **measure(sim, args.device, args.stability_worlds, args.stability_seconds, args.rate_worlds)}
         print(json.dumps(row), flush=True)
 
 
