@@ -217,8 +217,11 @@ def _without_a_baseline_of_other_physics(players, specs, checkpoints, mixed_phys
 
 
 def eval_command(
-    checkpoints: list[str] = typer.Argument(..., help="player_*.pt checkpoints; the random baseline and, when "
-                                            "the sport ships one, the imitation-only policy are added."),
+    checkpoints: list[str] = typer.Argument(..., help="player_*.pt checkpoints, or folders of them: a run directory "
+                                            "(its kept players, else its latest), its checkpoints/players folder or "
+                                            "one kept iteration's folder, each player named SEAT@ITERATION. The "
+                                            "random baseline and, when the sport ships one, the imitation-only "
+                                            "policy are added."),
     sport: str = typer.Option("boxing", help=sports.help_text()),
     bouts: int = typer.Option(10, help="Bouts per pairing (sides swap after half), in parallel worlds."),
     duration: Optional[float] = typer.Option(None, help="Bout length in seconds (default: the sport's official one)."),
@@ -242,9 +245,12 @@ def eval_command(
         raise WarpduelError(f"--bouts must be at least 1, got {bouts}")
     if output is not None:
         check_output_path(output, (".png", ".pdf", ".svg"))
+    from warpduel.player_specs import expand
+
     baselines = [RANDOM] + ([IMITATION] if shipped_policy(sport, IMITATION).is_file() else [])
-    specs = [c for c in checkpoints if c not in baselines] + baselines
-    players = [load_player(s, sport) for s in specs]
+    named = expand([c for c in checkpoints if c not in baselines], tuple(baselines)) + [(b, None) for b in baselines]
+    specs = [s for s, _ in named]
+    players = [load_player(s, sport, name) for s, name in named]
     players = _without_a_baseline_of_other_physics(players, specs, checkpoints, mixed_physics, quiet=as_json)
     seen: dict[str, int] = {}
     for p in players:  # unique names for the table

@@ -197,6 +197,49 @@ def test_eval_sits_the_imitation_baseline_out_when_its_physics_differ(tmp_path, 
     assert "imitation baseline sits out" in err and "physics_hz 480 vs 240" in err
 
 
+def test_eval_takes_a_runs_kept_players_by_iteration(tmp_path, capsys, monkeypatch):
+    """A run directory, its checkpoints/players folder or one kept iteration's folder stands for
+    the players in it, named SEAT@ITERATION (prefixed by the run when several runs are given)."""
+    from warpduel.errors import WarpduelError
+    from warpduel.player_specs import expand
+
+    monkeypatch.setenv("WARPDUEL_POLICY_DIR", str(tmp_path / "none shipped"))
+    run = tmp_path / "run_a"
+    for k, it in enumerate(("20", "10")):
+        (run / "checkpoints" / "players" / it).mkdir(parents=True)
+        for j, seat in enumerate(("red", "blue")):
+            _tiny_player(run / "checkpoints" / "players" / it / f"player_{seat}.pt", "fencing", 10 * k + j)
+    for j, seat in enumerate(("red", "blue")):
+        _tiny_player(run / "checkpoints" / f"player_{seat}.pt", "fencing", 30 + j)
+    (run / "checkpoints" / "players" / "notes").mkdir()  # not an iteration: left alone
+    other = tmp_path / "run_b"
+    (other / "checkpoints").mkdir(parents=True)
+    _tiny_player(other / "checkpoints" / "player_red.pt", "fencing", 40)
+
+    kept = ["blue@10", "red@10", "blue@20", "red@20"]  # oldest first, seats in file order
+    assert [n for _, n in expand([str(run)])] == kept
+    assert [n for _, n in expand([str(run / "checkpoints" / "players")])] == kept
+    assert expand([str(run / "checkpoints" / "players" / "20")]) == [
+        (str(run / "checkpoints" / "players" / "20" / f"player_{s}.pt"), f"{s}@20") for s in ("blue", "red")]
+    assert [n for _, n in expand([str(run / "checkpoints")])] == ["blue@latest", "red@latest"]
+    assert [n for _, n in expand([str(other), str(run / "checkpoints" / "players" / "10"), "random"], ("random",))] \
+        == ["run_b/red@latest", "run_a/blue@10", "run_a/red@10", None]
+    empty = tmp_path / "none shipped"
+    empty.mkdir()
+    with pytest.raises(WarpduelError, match="no player_"):
+        expand([str(empty)])
+
+    code, out, err = _cli(["eval", "--sport", "fencing", str(run / "checkpoints" / "players" / "20"), str(other),
+                           "--bouts", "2", "--duration", "0.1", "--device", "cpu", "--json"], capsys)
+    assert code == 0, err
+    d = json.loads(out.strip().splitlines()[-1])
+    assert d["names"] == ["run_a/blue@20", "run_a/red@20", "run_b/red@latest", "random"]
+    games = np.array(d["wins"]) + np.array(d["losses"]) + np.array(d["draws"])
+    assert (games[~np.eye(4, dtype=bool)] == 2).all()
+    code, out, err = _cli(["eval", "--sport", "fencing", str(empty)], capsys)
+    assert code != 0 and "no player_*.pt under" in err and "keep_players_every" in err and "Traceback" not in err
+
+
 def test_decided_by_names_the_most_decisive_reason():
     from warpduel.bout import BoutResult, decided_by
 
