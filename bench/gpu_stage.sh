@@ -144,7 +144,7 @@ case ${1:-} in
     echo "graphs took $(( SECONDS - t0 )) s" ;;
   overlap)  # ppo.overlap_update (issue 17): its GPU test, bench --train without and with it, the raw step at rollout states, one call
     t0=$SECONDS; left() { echo $(( ${BUDGET_S:-560} - (SECONDS - t0) )); }
-    PYTHONPATH=$PYTHONPATH:. timeout 120 python3 -P -m tests.test_cuda_graph test_the_overlapped_update_on_its_side_stream_matches_one_stream \
+    PYTHONPATH=$PYTHONPATH:. timeout 120 python3 -P -m tests.test_cuda_graph --hang-s 60 test_the_overlapped_update_on_its_side_stream_matches_one_stream \
       > "$OUT/overlap_test.txt" 2>&1; echo "overlap test rc $?"; tail -3 "$OUT/overlap_test.txt"
     for ov in false true; do [ "$(left)" -gt 100 ] && timeout $(( $(left) < 220 ? $(left) : 220 )) $W bench --train \
       --worlds ${WORLDS:-4096} --iterations ${ITERS:-4} --json --set ppo.overlap_update=$ov 2>"$OUT/bench_overlap_$ov.err" \

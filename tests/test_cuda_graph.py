@@ -228,16 +228,27 @@ def test_captured_env_step_matches_eager():
                     (make.__name__, i)
 
 
-if __name__ == "__main__":  # python3 -m tests.test_cuda_graph [NAME ...]: all, or the tests named
+if __name__ == "__main__":  # python3 -m tests.test_cuda_graph [--hang-s S] [NAME ...]: all, or the tests named
+    import faulthandler
     import sys
+    import time
 
+    args = sys.argv[1:]
+    hang_s = None  # a test still running after this many seconds prints every thread's stack (where it waits)
+    if args[:1] == ["--hang-s"]:
+        hang_s, args = float(args[1]), args[2:]
     tests = [test_device_lr_rule_is_the_host_rule,  # (the fallback test needs pytest's monkeypatch)
              test_graphed_update_matches_eager_and_resumes_on_the_cpu, test_freezing_the_decoder_recaptures,
              test_the_schedule_switches_a_graphed_learner, test_graphed_rollout_matches_eager,
              test_the_overlapped_update_on_its_side_stream_matches_one_stream, test_captured_env_step_matches_eager]
-    chosen = [t for t in tests if not sys.argv[1:] or t.__name__ in sys.argv[1:]]
-    if len(chosen) != len(set(sys.argv[1:]) or tests):
-        sys.exit(f"unknown test name in {sys.argv[1:]}; the tests: {', '.join(t.__name__ for t in tests)}")
+    chosen = [t for t in tests if not args or t.__name__ in args]
+    if len(chosen) != len(set(args) or tests):
+        sys.exit(f"unknown test name in {args}; the tests: {', '.join(t.__name__ for t in tests)}")
     for test in chosen:
+        t0 = time.perf_counter()
+        if hang_s:
+            faulthandler.dump_traceback_later(hang_s, repeat=True)
         test()
+        faulthandler.cancel_dump_traceback_later()
+        print(f"{test.__name__}: passed in {time.perf_counter() - t0:.1f} s", flush=True)
     print(f"cuda graph tests passed: {', '.join(t.__name__ for t in chosen)}")
