@@ -218,10 +218,11 @@ def _without_a_baseline_of_other_physics(players, specs, checkpoints, mixed_phys
 
 def eval_command(
     checkpoints: list[str] = typer.Argument(..., help="player_*.pt checkpoints, or folders of them: a run directory "
-                                            "(its kept players, else its latest), its checkpoints/players folder or "
-                                            "one kept iteration's folder, each player named SEAT@ITERATION. The "
-                                            "random baseline and, when the sport ships one, the imitation-only "
-                                            "policy are added."),
+                                            "(its kept players and its latest), its checkpoints/players folder, one "
+                                            "kept iteration's folder or checkpoints/, each player named "
+                                            "SEAT@ITERATION (with the run's path when several runs are given). Every "
+                                            "pairing plays at once: pick a few iterations of a long run. The random "
+                                            "baseline and, when the sport ships one, the imitation-only policy are added."),
     sport: str = typer.Option("boxing", help=sports.help_text()),
     bouts: int = typer.Option(10, help="Bouts per pairing (sides swap after half), in parallel worlds."),
     duration: Optional[float] = typer.Option(None, help="Bout length in seconds (default: the sport's official one)."),
@@ -237,6 +238,7 @@ def eval_command(
     from warpduel.atomic import check_output_path
     from warpduel.bout import IMITATION, RANDOM, check_duration, check_sport, decided_by, load_player, \
         round_robin_pairs, run_bouts, shipped_policy, tournament_table
+    from warpduel.player_specs import expand
     from warpduel.tournament import elo_with_intervals, plot_table
 
     check_sport(sport)
@@ -245,10 +247,8 @@ def eval_command(
         raise WarpduelError(f"--bouts must be at least 1, got {bouts}")
     if output is not None:
         check_output_path(output, (".png", ".pdf", ".svg"))
-    from warpduel.player_specs import expand
-
     baselines = [RANDOM] + ([IMITATION] if shipped_policy(sport, IMITATION).is_file() else [])
-    named = expand([c for c in checkpoints if c not in baselines], tuple(baselines)) + [(b, None) for b in baselines]
+    named = expand([c for c in checkpoints if c not in baselines]) + [(b, None) for b in baselines]
     specs = [s for s, _ in named]
     players = [load_player(s, sport, name) for s, name in named]
     players = _without_a_baseline_of_other_physics(players, specs, checkpoints, mixed_physics, quiet=as_json)

@@ -236,6 +236,8 @@ if __name__ == "__main__":  # python3 -m tests.test_cuda_graph [--hang-s S] [NAM
     args = sys.argv[1:]
     hang_s = None  # a test still running after this many seconds prints every thread's stack (where it waits)
     if args[:1] == ["--hang-s"]:
+        if len(args) < 2 or not args[1].replace(".", "", 1).isdigit() or float(args[1]) <= 0:
+            sys.exit("usage: python3 -m tests.test_cuda_graph [--hang-s SECONDS (> 0)] [NAME ...]")
         hang_s, args = float(args[1]), args[2:]
     tests = [test_device_lr_rule_is_the_host_rule,  # (the fallback test needs pytest's monkeypatch)
              test_graphed_update_matches_eager_and_resumes_on_the_cpu, test_freezing_the_decoder_recaptures,

@@ -200,40 +200,49 @@ def test_eval_sits_the_imitation_baseline_out_when_its_physics_differ(tmp_path, 
 def test_eval_takes_a_runs_kept_players_by_iteration(tmp_path, capsys, monkeypatch):
     """A run directory, its checkpoints/players folder or one kept iteration's folder stands for
     the players in it, named SEAT@ITERATION (prefixed by the run when several runs are given)."""
+    import shutil
+
     from warpduel.errors import WarpduelError
     from warpduel.player_specs import expand
 
     monkeypatch.setenv("WARPDUEL_POLICY_DIR", str(tmp_path / "none shipped"))
-    run = tmp_path / "run_a"
-    for k, it in enumerate(("20", "10")):
-        (run / "checkpoints" / "players" / it).mkdir(parents=True)
+    run = tmp_path / "x" / "tr"
+    kept = run / "checkpoints" / "players"
+    for k, it in enumerate(("10", "9")):  # numeric order, not text order
+        (kept / it).mkdir(parents=True)
         for j, seat in enumerate(("red", "blue")):
-            _tiny_player(run / "checkpoints" / "players" / it / f"player_{seat}.pt", "fencing", 10 * k + j)
+            _tiny_player(kept / it / f"player_{seat}.pt", "fencing", 10 * k + j)
     for j, seat in enumerate(("red", "blue")):
         _tiny_player(run / "checkpoints" / f"player_{seat}.pt", "fencing", 30 + j)
-    (run / "checkpoints" / "players" / "notes").mkdir()  # not an iteration: left alone
-    other = tmp_path / "run_b"
-    (other / "checkpoints").mkdir(parents=True)
+    (kept / "notes").mkdir()  # not an iteration, even with a player in it
+    _tiny_player(kept / "notes" / "player_red.pt", "fencing", 50)
+    other = tmp_path / "y" / "tr"  # a second run of the same name
+    (other / "checkpoints" / "players").mkdir(parents=True)  # kept nothing: its latest stand in
     _tiny_player(other / "checkpoints" / "player_red.pt", "fencing", 40)
 
-    kept = ["blue@10", "red@10", "blue@20", "red@20"]  # oldest first, seats in file order
-    assert [n for _, n in expand([str(run)])] == kept
-    assert [n for _, n in expand([str(run / "checkpoints" / "players")])] == kept
-    assert expand([str(run / "checkpoints" / "players" / "20")]) == [
-        (str(run / "checkpoints" / "players" / "20" / f"player_{s}.pt"), f"{s}@20") for s in ("blue", "red")]
-    assert [n for _, n in expand([str(run / "checkpoints")])] == ["blue@latest", "red@latest"]
-    assert [n for _, n in expand([str(other), str(run / "checkpoints" / "players" / "10"), "random"], ("random",))] \
-        == ["run_b/red@latest", "run_a/blue@10", "run_a/red@10", None]
-    empty = tmp_path / "none shipped"
+    names = lambda *folders: [n for _, n in expand([str(f) for f in folders])]  # noqa: E731
+    every_kept = ["blue@9", "red@9", "blue@10", "red@10"]  # oldest first, seats sorted by name
+    assert names(run) == every_kept + ["blue@latest", "red@latest"]  # the latest differ from iteration 10's
+    shutil.copy(kept / "10" / "player_red.pt", run / "checkpoints" / "player_red.pt")
+    assert names(run) == every_kept + ["blue@latest"]  # red's latest are iteration 10's: once
+    assert names(kept) == names(f"{kept}/") == every_kept
+    assert expand([str(kept / "10")]) == [(str(kept / "10" / f"player_{s}.pt"), f"{s}@10") for s in ("blue", "red")]
+    assert names(run / "checkpoints") == ["blue@latest", "red@latest"]
+    assert names(other) == ["red@latest"]
+    monkeypatch.chdir(kept / "9")
+    assert names(".") == ["blue@9", "red@9"]
+    assert names(other, kept / "10", run) == ["y/tr/red@latest", "x/tr/blue@10", "x/tr/red@10",  # each file once
+                                              "x/tr/blue@9", "x/tr/red@9", "x/tr/blue@latest"]
+    empty = tmp_path / "empty"
     empty.mkdir()
     with pytest.raises(WarpduelError, match="no player_"):
         expand([str(empty)])
 
-    code, out, err = _cli(["eval", "--sport", "fencing", str(run / "checkpoints" / "players" / "20"), str(other),
-                           "--bouts", "2", "--duration", "0.1", "--device", "cpu", "--json"], capsys)
+    code, out, err = _cli(["eval", "--sport", "fencing", str(kept / "10"), str(other), "--bouts", "2",
+                           "--duration", "0.1", "--device", "cpu", "--json"], capsys)
     assert code == 0, err
     d = json.loads(out.strip().splitlines()[-1])
-    assert d["names"] == ["run_a/blue@20", "run_a/red@20", "run_b/red@latest", "random"]
+    assert d["names"] == ["x/tr/blue@10", "x/tr/red@10", "y/tr/red@latest", "random"]
     games = np.array(d["wins"]) + np.array(d["losses"]) + np.array(d["draws"])
     assert (games[~np.eye(4, dtype=bool)] == 2).all()
     code, out, err = _cli(["eval", "--sport", "fencing", str(empty)], capsys)
