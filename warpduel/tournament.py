@@ -100,8 +100,7 @@ def plot_table(table: Table, elo, low, high, out: Path, title: str) -> Path:
     games = np.maximum(table.games(), 1)
     # pairings that played no bout (the diagonal) are grey, not the colour of a score of 0
     rate = np.where(table.games() > 0, (table.wins + 0.5 * table.draws) / games, np.nan)
-    cmap = plt.get_cmap("RdBu").copy()
-    cmap.set_bad("0.85")
+    cmap = plt.get_cmap("RdBu").with_extremes(bad="0.85")
     fig, (ax0, ax1) = plt.subplots(1, 2, figsize=(5 + 1.1 * n, 0.6 * n + 3), gridspec_kw={"width_ratios": [3, 2]})
     im = ax0.imshow(rate, vmin=0, vmax=1, cmap=cmap)
     for i in range(n):
