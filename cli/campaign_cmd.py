@@ -50,3 +50,20 @@ def keep_decoder_command(
     from warpduel.campaign import keep_decoder
 
     console.print(f"{run_dir}: resumes with the decoder description of {pretrain} ({keep_decoder(run_dir, pretrain, force)})")
+
+
+@campaign_app.command("players")
+def players_command(
+    run_dir: Path = typer.Argument(..., help="A transfer run directory or campaign store (checkpoints/latest.pt)."),
+    dest: Path = typer.Option(None, "--out", "-o", help="Folder for the player files [default: RUN_DIR/checkpoints]."),
+) -> None:
+    """Write player_red.pt / player_blue.pt from a transfer run's or store's latest checkpoint.
+
+    A campaign store keeps only the learners in its compact latest.pt; this gives the player
+    files that `warpduel fight --red/--blue` and `warpduel eval` play (float16 weights stay as
+    stored, widened to float32).
+    """
+    from warpduel.transfer import export_players
+
+    for path in export_players(run_dir, dest):
+        console.print(f"wrote {path}")

@@ -287,3 +287,40 @@ def test_a_resumed_run_may_start_keeping_players(tmp_path, cli):
     assert (tmp_path / "r" / "checkpoints" / "players" / "2" / "player_shared.pt").is_file()
     bad = cli(*common, "--iterations", "3", "--resume", "--set", "keep_players_every=-2")
     assert bad.returncode != 0 and "multiple of checkpoint_every" in bad.stderr and "Traceback" not in bad.stderr
+
+
+def test_campaign_players_gives_a_stores_players_to_fight(tmp_path, cli):
+    """A store's compact latest.pt (float16 learners only) gives back the player files the run
+    itself saved, to within float16, and `fight` plays them; a pretrain checkpoint is refused."""
+    from warpduel.campaign import pack
+    from warpduel.transfer import export_players
+
+    path, _ = _decoder(tmp_path, "fencing")
+    cfg = TransferConfig(sport="fencing", source=str(path), worlds=2, iterations=2, seed=5, checkpoint_every=1,
+                         schedule=TransferSchedule("e2e"), ppo=PPOConfig(steps_per_env=16, minibatch_size=16, epochs=1, lr=1e-3))
+    run = tmp_path / "run"
+    transfer(cfg, run)
+    store = tmp_path / "store"
+    pack(run, store)
+    res = cli("campaign", "players", str(store), "--out", str(tmp_path / "out"))
+    assert res.returncode == 0, res.stderr
+    for seat in ("red", "blue"):
+        live = torch.load(run / "checkpoints" / f"player_{seat}.pt", weights_only=True)
+        back = torch.load(tmp_path / "out" / f"player_{seat}.pt", weights_only=True)
+        assert back["policy_config"] == live["policy_config"] and back["meta"] == live["meta"]
+        assert back["state_dict"].keys() == live["state_dict"].keys()
+        for k, v in live["state_dict"].items():
+            assert back["state_dict"][k].dtype == v.dtype, k
+            torch.testing.assert_close(back["state_dict"][k], v, atol=2e-3, rtol=2e-3, msg=k)
+        assert any(not torch.equal(back["state_dict"][k], v) for k, v in live["state_dict"].items())  # were float16
+    assert [p.name for p in export_players(store)] == ["player_red.pt", "player_blue.pt"]  # default: its checkpoints/
+    bout = cli("fight", "--sport", "fencing", "--red", str(store / "checkpoints" / "player_red.pt"),
+               "--blue", str(tmp_path / "out" / "player_blue.pt"), "--bouts", "1", "--duration", "0.2", "--device", "cpu")
+    assert bout.returncode == 0, bout.stderr
+    with pytest.raises(WarpduelError, match="not a transfer run"):
+        export_players(tmp_path / "nothing")
+    latest = torch.load(run / "checkpoints" / "latest.pt", weights_only=False)
+    latest["state"] = {k: v for k, v in latest["state"].items() if not k.startswith("policy_")}
+    torch.save(latest, store / "checkpoints" / "latest.pt")
+    res = cli("campaign", "players", str(store))
+    assert res.returncode != 0 and "holds no player policy" in res.stderr and "Traceback" not in res.stderr
