@@ -159,6 +159,10 @@ def test_bad_pool_settings_fail_before_any_work(tmp_path):
         dataclasses.replace(base, pool=PoolConfig(size=2, fraction=0.0)).validate()
     with pytest.raises(WarpduelError, match="pool.size"):
         dataclasses.replace(base, pool=PoolConfig(size=-1)).validate()
+    with pytest.raises(WarpduelError, match="pool.priority"):
+        dataclasses.replace(base, pool=PoolConfig(size=2, priority="elo")).validate()
+    with pytest.raises(WarpduelError, match="pool.pfsp_memory"):
+        dataclasses.replace(base, pool=PoolConfig(size=2, priority="pfsp", pfsp_memory=1.5)).validate()
     TransferConfig(sport="boxing", source=str(path), worlds=1).validate()  # no pool: one world is fine
 
 
@@ -183,3 +187,66 @@ def test_a_compact_store_of_a_pool_run_resumes(tmp_path):
     assert result.iterations == 4
     saved = torch.load(tmp_path / "store" / "checkpoints" / "latest.pt", weights_only=True)
     assert all(len(pool) == 1 for pool in saved["state"]["pool"]["snapshots"])
+
+
+def test_pfsp_draws_the_snapshots_the_learner_does_not_beat(tmp_path):
+    """priority = "pfsp": each ended bout is booked to the snapshot it was against (win 1, draw ½,
+    loss 0, decayed every iteration); worlds then draw mostly the snapshots the learner loses to,
+    the scores follow the snapshots as old ones leave, and they come back from a checkpoint."""
+    env, policies = _boxing_players(tmp_path, 1)
+    E, D = 16, env.obs_dim
+    cfg = PoolConfig(size=3, every=1, fraction=1.0, priority="pfsp", pfsp_power=2.0, pfsp_memory=0.5)
+    pool = OpponentPool(cfg, policies, torch.zeros(E, 2, D), seed=1)
+    for it in range(3):
+        pool.begin(it, policies)
+    assert [s.shape for s in pool.scores] == [(3, 2), (3, 2)] and float(pool.scores[1].abs().sum()) == 0
+    # blue's snapshots play worlds 0-7 (red learns there): red beats snapshot 0, draws 1, loses to 2
+    pool.choice[1] = torch.tensor([0, 0, 1, 1, 2, 2, 0, 1])
+    obs = torch.zeros(E, 2, D)
+    pool.act(torch.zeros(E, 2, env.action_dim))
+    winner = torch.full((E,), -1)
+    winner[:8] = torch.tensor([0, 0, -1, 2, 1, 1, 0, -1])  # 0: red won, 1: blue (the snapshot) won, else a draw
+    done = torch.zeros(E, dtype=torch.bool)
+    done[:8] = True
+    pool.record(obs, done, winner)
+    assert pool.scores[1].tolist() == [[3.0, 3.0], [3.0, 1.5], [2.0, 0.0]]
+    w = pool.weights(1)
+    assert w[2] > w[1] > w[0]
+    torch.testing.assert_close(w, torch.tensor([(1 - 3.5 / 4) ** 2, (1 - 2 / 4) ** 2, (1 - 0.5 / 3) ** 2]))
+    pool.choice[1] = torch.tensor([0, 0, 1, 1, 2, 2, 0, 1])  # (the ended bouts drew anew)
+    pool.record(obs, done, winner)  # the scores keep counting; the draws follow the weights
+    counts = torch.zeros(3)
+    for _ in range(200):
+        pool._draw(1, torch.ones(pool.k, dtype=torch.bool))
+        counts += torch.bincount(pool.choice[1], minlength=3)
+    share = counts / counts.sum()
+    assert share[2] > 0.6 and share[0] < 0.05, share
+    saved = pool.state_dict()
+    pool.begin(3, policies)  # decays (× 0.5), then snapshot 0 leaves and a new one (no bouts yet) joins
+    assert pool.scores[1].tolist() == [[3.0, 1.5], [2.0, 0.0], [0.0, 0.0]]
+    pool.load_state_dict(saved)
+    assert pool.scores[1].tolist() == [[6.0, 6.0], [6.0, 3.0], [4.0, 0.0]]
+    old = {k: v for k, v in saved.items() if k != "scores"}  # a checkpoint from before the scores
+    pool.load_state_dict(old)
+    assert [s.tolist() for s in pool.scores] == [[[0.0, 0.0]] * 3] * 2
+
+
+def test_a_compact_store_may_change_its_pool_and_a_full_run_may_not(tmp_path):
+    """A store keeps no snapshots, so a resume of it may take other pool settings (pfsp here);
+    a full run's checkpoint holds its pool, which must stay as it was."""
+    from warpduel.campaign import pack
+
+    path, _ = _decoder(tmp_path, "fencing")
+    cfg = TransferConfig(sport="fencing", source=str(path), worlds=4, iterations=1, seed=2, checkpoint_every=1,
+                         schedule=TransferSchedule("e2e"), ppo=PPO_TINY, pool=POOL)
+    transfer(cfg, tmp_path / "run")
+    change = {"pool": {"priority": "pfsp", "fraction": 1.0}}
+    with pytest.raises(WarpduelError, match="keeps pool"):
+        transfer(dataclasses.replace(cfg, iterations=2), tmp_path / "run", resume=True, resume_changes=change)
+    pack(tmp_path / "run", tmp_path / "store")
+    result = transfer(dataclasses.replace(cfg, iterations=3), tmp_path / "store", resume=True, resume_changes=change)
+    assert result.iterations == 3 and result.last_metrics["pool_snapshots"] == 2.0
+    saved = torch.load(tmp_path / "store" / "checkpoints" / "latest.pt", weights_only=True)
+    assert saved["config"]["pool"]["priority"] == "pfsp" and saved["config"]["pool"]["fraction"] == 1.0
+    assert saved["state"]["pool"]["choice"][0].numel() == 2  # k = 4 worlds · 1.0 / 2
+    assert "priority = \"pfsp\"" in (tmp_path / "store" / "config.toml").read_text()

@@ -15,6 +15,7 @@ from warpduel.atomic import atomic_output
 from warpduel.config import SimConfig, check_seed, read_toml, replace_from_mapping, sport_config
 from warpduel.envs.competition_config import BoxingConfig, FencingConfig
 from warpduel.errors import WarpduelError
+from warpduel.learn.checkpoint import is_compact
 from warpduel.learn.config import PPOConfig, upgrade_run_settings
 from warpduel.learn.pool import PoolConfig
 from warpduel.learn.rundir import KEPT_PLAYERS
@@ -143,7 +144,9 @@ def transfer(cfg: TransferConfig, run_dir: str | Path, *, device: str = "cpu", r
     from warpduel.learn.runner import Runner, resumed_config
     from warpduel.learn.selfplay import SelfPlayTrainer
 
-    cfg = resumed_config(cfg, run_dir, resume, config_from_toml, resume_changes, apply_overrides)
+    # a compact store keeps no opponent snapshots (its pool starts afresh), so it may change the pool's settings
+    also = ("pool",) if resume and is_compact(Path(run_dir) / "checkpoints" / "latest.pt") else ()
+    cfg = resumed_config(cfg, run_dir, resume, config_from_toml, resume_changes, apply_overrides, also=also)
     cfg.validate()
     decoder_path = starting_decoder(cfg, Path(run_dir), resume)
     decoder = read_decoder(decoder_path)

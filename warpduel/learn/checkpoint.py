@@ -122,6 +122,12 @@ def read_checkpoint(path: str | os.PathLike, map_location: str | torch.device = 
     return payload
 
 
+def is_compact(path: str | os.PathLike) -> bool:
+    """Whether ``path`` is a campaign store's compact checkpoint (learners only; warpduel.campaign);
+    False when there is none (a resume then fails on it with its own message)."""
+    return Path(path).is_file() and bool(read_checkpoint(path).get("compact"))
+
+
 def load_checkpoint(
     path: str | os.PathLike,
     parts: dict[str, Stateful],

@@ -13,7 +13,10 @@ ordinary rollout over its own worlds, no per-sample masks. Every ``every`` itera
 iteration 0) each player's policy is copied into its pool, which keeps the last ``size``. Each pool
 world draws, uniformly, the snapshot it plays when its episode starts and keeps it to the episode's
 end (a bout is against one opponent); the draws come from a generator seeded by the run's seed
-(and rank) and checkpointed with it. Only a world whose snapshot leaves the pool draws mid-bout. Snapshots
+(and rank) and checkpointed with it. ``priority = "pfsp"`` draws instead in proportion to
+(1 − s)^p, where s is the learner's recent score against that snapshot (win 1, draw ½, loss 0;
+prioritised fictitious self-play, Vinyals et al. 2019): the learner meets most often the past
+opponents it does not beat, so it cannot forget how to beat them while it chases the latest one. Only a world whose snapshot leaves the pool draws mid-bout. Snapshots
 act with their mean action and never learn; their expert-weight state ω̂ lives here (per world),
 is checkpointed, and starts afresh with every draw.
 """
@@ -29,11 +32,17 @@ import torch
 from warpduel.errors import WarpduelError
 
 
+PRIORITIES = ("uniform", "pfsp")
+
+
 @dataclass(frozen=True)
 class PoolConfig:
     size: int = 0  # snapshots kept per player; 0 = no pool (each player only meets the current opponent)
     every: int = 50  # iterations between snapshots
     fraction: float = 0.25  # share of worlds where a learner meets a snapshot (half for each side)
+    priority: str = "uniform"  # how a pool world draws its snapshot: "uniform" or "pfsp" (by the learner's score)
+    pfsp_power: float = 2.0  # pfsp: weight (1 - score)^power; higher favours the hardest snapshots more
+    pfsp_memory: float = 0.95  # pfsp: the scores' per-iteration decay (older bouts count less: the learner changes)
 
     @property
     def enabled(self) -> bool:
@@ -44,6 +53,11 @@ class PoolConfig:
             raise WarpduelError(f"pool.size must be >= 0 and pool.every >= 1 (got {self.size}, {self.every})")
         if not 0.0 < self.fraction <= 1.0:
             raise WarpduelError(f"pool.fraction must be in (0, 1], got {self.fraction}")
+        if self.priority not in PRIORITIES:
+            raise WarpduelError(f"pool.priority must be one of {', '.join(PRIORITIES)}, got {self.priority!r}")
+        if self.pfsp_power < 0 or not 0.0 <= self.pfsp_memory <= 1.0:
+            raise WarpduelError(f"pool.pfsp_power must be >= 0 and pool.pfsp_memory in [0, 1] "
+                                f"(got {self.pfsp_power}, {self.pfsp_memory})")
 
     def worlds_per_side(self, num_envs: int) -> int:
         k = max(1, round(self.fraction * num_envs / 2))
@@ -70,6 +84,8 @@ class OpponentPool:
         self.generator = torch.Generator(device=self.device)  # on the device: no host sync per step
         self.generator.manual_seed(self.seed * 1_000_003 + 17)
         self._results = torch.zeros(2, 3, device=self.device)  # per learner: episodes, wins, losses
+        # per snapshot of each player, its learner's decayed (episodes, score) against it: pfsp's weights
+        self.scores = [torch.zeros(0, 2, device=self.device) for _ in (0, 1)]
 
     @property
     def snapshots(self) -> list[list[dict[str, torch.Tensor]]]:
@@ -92,9 +108,19 @@ class OpponentPool:
         net.load_state_dict(state)
         return net
 
+    def weights(self, player: int) -> torch.Tensor:
+        """pfsp's draw weights of ``player``'s snapshots: (1 − s)^p, s the learner's score against
+        each, counted from half a point in one pseudo-bout (a new snapshot starts at s = ½)."""
+        episodes, score = self.scores[player].unbind(-1)
+        s = (score + 0.5) / (episodes + 1.0)
+        return (1.0 - s).clamp_min(1e-6) ** self.cfg.pfsp_power
+
     def _draw(self, player: int, where: torch.Tensor) -> None:
-        """Worlds ``where`` (k,) start playing a snapshot drawn uniformly, with a fresh ω̂."""
-        drawn = torch.randint(len(self.players[player]), (self.k,), generator=self.generator, device=self.device)
+        """Worlds ``where`` (k,) start playing a drawn snapshot (uniformly, or by pfsp's weights), with a fresh ω̂."""
+        if self.cfg.priority == "pfsp":
+            drawn = torch.multinomial(self.weights(player), self.k, replacement=True, generator=self.generator)
+        else:
+            drawn = torch.randint(len(self.players[player]), (self.k,), generator=self.generator, device=self.device)
         self.choice[player] = torch.where(where, drawn, self.choice[player])
         self.omega[player] = self._frozen[player].reset_state(self.omega[player], where)
 
@@ -102,11 +128,14 @@ class OpponentPool:
     def begin(self, iteration: int, policies: list) -> None:
         """Snapshot on schedule (called once per iteration, resumed or not) — or now, if a pool is
         empty (a compact campaign restart keeps no snapshots); worlds without a snapshot draw one."""
+        for scores in self.scores:
+            scores.mul_(self.cfg.pfsp_memory)
         if iteration % self.cfg.every == 0 or not all(self.players):
             for p, policy in enumerate(policies):
                 self.players[p].append(self._network(p, policy.state_dict()))
                 dropped = max(0, len(self.players[p]) - self.cfg.size)
                 del self.players[p][:dropped]
+                self.scores[p] = torch.cat([self.scores[p], self.scores[p].new_zeros(1, 2)])[dropped:]
                 # the list moved: a world's snapshot keeps playing unless it was dropped (then -1)
                 self.choice[p] = torch.where(self.choice[p] >= dropped, self.choice[p] - dropped, -1)
         for p in (0, 1):
@@ -130,13 +159,17 @@ class OpponentPool:
         for p in (0, 1):
             w = self.snapshot_worlds(p)
             self.omega[p] = self._omega_hat[p]
-            self._draw(p, done[w])
-            self.obs[p] = obs[w, p].clone()
             learner = 1 - p  # the learner of the worlds where p is a snapshot
             d, won = done[w], winner[w].to(torch.long)
             self._results[learner, 0] += d.sum()
             self._results[learner, 1] += (d & (won == learner)).sum()
             self._results[learner, 2] += (d & (won == p)).sum()
+            # booked to the snapshot each ended bout was against, before the world draws its next
+            ended = d.to(self.scores[p].dtype)
+            score = torch.where(won == learner, 1.0, torch.where(won == p, 0.0, 0.5)) * ended
+            self.scores[p].index_add_(0, self.choice[p].clamp_min(0), torch.stack([ended, score], -1))
+            self._draw(p, d)
+            self.obs[p] = obs[w, p].clone()
 
     def take_results(self) -> dict[str, float]:
         """Sums since the last call, per learner: episodes against a snapshot, wins, losses."""
@@ -149,13 +182,15 @@ class OpponentPool:
         # the snapshots are views of the frozen networks' weights, which nothing changes in place
         return {"snapshots": self.snapshots, "choice": [c.clone() for c in self.choice],
                 "omega": [o.clone() for o in self.omega], "obs": [o.clone() for o in self.obs],
-                "generator": self.generator.get_state()}
+                "generator": self.generator.get_state(), "scores": [s.clone() for s in self.scores]}
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         d = self.device
         self.players = [[self._network(p, {k: v.to(d) for k, v in s.items()}) for s in pool]
                         for p, pool in enumerate(state["snapshots"])]
         self.omega = [o.to(d).clone() for o in state["omega"]]
+        self.scores = [s.to(d).clone() for s in state["scores"]] if "scores" in state else \
+            [torch.zeros(len(pool), 2, device=d) for pool in self.players]  # checkpoints from before the scores
         self.obs = [o.to(d).clone() for o in state["obs"]]
         if "choice" in state:
             self.choice = [c.to(d).clone() for c in state["choice"]]

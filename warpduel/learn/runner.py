@@ -49,10 +49,11 @@ def _changes_only_free_fields(saved: Any, changed: Any, section: str) -> bool:
 
 
 def resumed_config(cfg: Any, run_dir: str | Path, resume: bool, read: Callable[[Path], Any],
-                   changes: dict | None = None, apply: Callable[[Any, dict, str], Any] | None = None) -> Any:
+                   changes: dict | None = None, apply: Callable[[Any, dict, str], Any] | None = None,
+                   also: tuple[str, ...] = ()) -> Any:
     """A resumed run keeps its saved settings; the iteration budget may grow, and ``changes`` (a
     nested mapping, e.g. {"ppo": {"lr": 1e-5}} from --set / --config) may change the sections in
-    :data:`RESUMABLE_CHANGES`; anything else is refused with the reason."""
+    :data:`RESUMABLE_CHANGES` and ``also``; anything else is refused with the reason."""
     if not resume:
         return cfg
     path = Path(run_dir) / "config.toml"
@@ -71,11 +72,11 @@ def resumed_config(cfg: Any, run_dir: str | Path, resume: bool, read: Callable[[
     changes = {k: v for k, v in changes.items() if trials[k] != saved}
     if not changes:
         return saved
-    fixed = sorted(k for k in set(changes) - set(RESUMABLE_CHANGES)
+    fixed = sorted(k for k in set(changes) - set(RESUMABLE_CHANGES) - set(also)
                    if not _changes_only_free_fields(saved, trials[k], k))
     if fixed:
         raise WarpduelError(f"--resume keeps {', '.join(fixed)} as {run_dir} saved them",
-                            hint=f"a resumed run may change {', '.join(RESUMABLE_CHANGES)}, "
+                            hint=f"a resumed run may change {', '.join(RESUMABLE_CHANGES + also)}, "
                                  + ", ".join(f"{k}.{f}" for k, fs in RESUMABLE_FIELDS.items() for f in fs)
                                  + "; start a new run for the rest")
     return apply(saved, changes, "--resume changes")
