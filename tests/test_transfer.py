@@ -313,7 +313,13 @@ def test_campaign_players_gives_a_stores_players_to_fight(tmp_path, cli):
             assert back["state_dict"][k].dtype == v.dtype, k
             torch.testing.assert_close(back["state_dict"][k], v, atol=2e-3, rtol=2e-3, msg=k)
         assert any(not torch.equal(back["state_dict"][k], v) for k, v in live["state_dict"].items())  # were float16
+    from warpduel.player_specs import expand
+
+    with pytest.raises(WarpduelError, match="no player_") as e:  # eval of a store before: what to run
+        expand([str(store)])
+    assert f"campaign players {store}" in e.value.hint
     assert [p.name for p in export_players(store)] == ["player_red.pt", "player_blue.pt"]  # default: its checkpoints/
+    assert [n for _, n in expand([str(store)])] == ["blue@latest", "red@latest"]
     bout = cli("fight", "--sport", "fencing", "--red", str(store / "checkpoints" / "player_red.pt"),
                "--blue", str(tmp_path / "out" / "player_blue.pt"), "--bouts", "1", "--duration", "0.2", "--device", "cpu")
     assert bout.returncode == 0, bout.stderr

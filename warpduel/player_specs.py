@@ -100,6 +100,10 @@ def expand(specs: list[str]) -> list[tuple[str, str | None]]:
             continue
         found = _folder_players(folders[spec])
         if not found:
+            if (folders[spec] / "checkpoints" / "latest.pt").is_file():  # a campaign store: learners only
+                raise WarpduelError(f"no {PLAYER_GLOB} under {spec}",
+                                    hint=f"a campaign store keeps no player files: `warpduel campaign players {spec}` "
+                                         "writes them from its latest.pt")
             raise WarpduelError(f"no {PLAYER_GLOB} under {spec}",
                                 hint="pass player files, a run directory, or its checkpoints/players folder; a "
                                      "transfer keeps past players with --set keep_players_every=N")
