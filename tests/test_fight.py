@@ -129,7 +129,7 @@ def test_fencing_fight_cli(tmp_path, ckpts, capsys):
     _check_stage(usd)
 
 
-@pytest.mark.parametrize("sport, trained_on", [("fencing", "CPU"), ("boxing", "CPU")])
+@pytest.mark.parametrize("sport, trained_on", [("fencing", "CPU"), ("boxing", "GPU")])
 def test_shipped_players_fight_by_default(sport, trained_on, tmp_path, capsys, monkeypatch):
     """What users run first: no --red/--blue picks the policies in assets/policies/."""
     from warpduel.bout import imitation_player, policy_dir
