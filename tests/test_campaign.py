@@ -129,3 +129,14 @@ def test_shipped_imitation_files_track_and_still_serve_as_decoders(run, tmp_path
     torch.save({k: v for k, v in torch.load(shipped, weights_only=True).items() if k != "imitation_policy"}, legacy)
     with pytest.raises(WarpduelError, match="without its imitation task encoder"):
         evaluate_tracking(legacy, worlds=2, seconds=0.5)
+
+
+def test_a_pretrain_run_has_no_players_to_export_or_eval(run):
+    from warpduel.player_specs import expand
+    from warpduel.transfer import export_players
+
+    with pytest.raises(WarpduelError, match="holds no player policy"):
+        export_players(run)
+    with pytest.raises(WarpduelError, match="no player_") as e:
+        expand([str(run)])
+    assert "campaign players" not in e.value.hint  # not a store: the hint for run directories

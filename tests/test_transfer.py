@@ -325,6 +325,10 @@ def test_campaign_players_gives_a_stores_players_to_fight(tmp_path, cli):
     assert bout.returncode == 0, bout.stderr
     with pytest.raises(WarpduelError, match="not a transfer run"):
         export_players(tmp_path / "nothing")
+    with pytest.raises(WarpduelError, match="a file, not a folder"):
+        export_players(store, store / "config.toml")
+    pack(run, store)  # the exported players do not make the store a full run; packing replaces them
+    assert not (store / "checkpoints" / "player_red.pt").exists()
     latest = torch.load(run / "checkpoints" / "latest.pt", weights_only=False)
     latest["state"] = {k: v for k, v in latest["state"].items() if not k.startswith("policy_")}
     torch.save(latest, store / "checkpoints" / "latest.pt")

@@ -55,8 +55,9 @@ def pack(run_dir: str | Path, dest: str | Path, *, keep_optimizer: bool = False,
         raise WarpduelError(f"{out}: a file, not a folder for the store")
     if out.resolve() == src.resolve():
         raise WarpduelError("pack into another directory than the run itself")
-    own = sorted(p.name for p in (out / "checkpoints").glob("*.pt") if p.name != "latest.pt") \
-        if (out / "checkpoints").is_dir() else []
+    # player files (`campaign players`) are derived from the store's latest.pt: not a run's own; replaced below
+    own = sorted(p.name for p in (out / "checkpoints").glob("*.pt") if p.name != "latest.pt"
+                 and not p.name.startswith("player_")) if (out / "checkpoints").is_dir() else []
     if own and not force:
         raise WarpduelError(f"{out}: holds a full run (checkpoints/{own[0]}, {len(own)} checkpoint files), not a "
                             f"store; packing would delete them", hint="pack into a new folder (is the order RUN_DIR "

@@ -22,6 +22,7 @@ import filecmp
 from pathlib import Path
 
 from warpduel.errors import WarpduelError
+from warpduel.learn.checkpoint import is_compact
 from warpduel.learn.rundir import KEPT_PLAYERS
 
 PLAYER_GLOB = "player_*.pt"
@@ -100,7 +101,7 @@ def expand(specs: list[str]) -> list[tuple[str, str | None]]:
             continue
         found = _folder_players(folders[spec])
         if not found:
-            if (folders[spec] / "checkpoints" / "latest.pt").is_file():  # a campaign store: learners only
+            if is_compact(folders[spec] / "checkpoints" / "latest.pt"):  # a campaign store: learners only
                 raise WarpduelError(f"no {PLAYER_GLOB} under {spec}",
                                     hint=f"a campaign store keeps no player files: `warpduel campaign players {spec}` "
                                          "writes them from its latest.pt")

@@ -182,34 +182,38 @@ def transfer(cfg: TransferConfig, run_dir: str | Path, *, device: str = "cpu", r
 
 def export_players(run_dir: str | Path, dest: str | Path | None = None) -> list[Path]:
     """Write the player files (``player_SEAT.pt``, as a live run saves them) of a transfer run's
-    or campaign store's ``checkpoints/latest.pt`` into ``dest`` (default: the run's checkpoints/),
-    so that `fight` and `eval` can play a store, whose compact checkpoint keeps only the learners."""
+    or campaign store's latest checkpoint into ``dest`` (default: the run's checkpoints/), so that
+    `fight` and `eval` can play a store, whose compact checkpoint keeps only the learners."""
     from warpduel.envs.factory import make_competition_env
     from warpduel.learn.checkpoint import read_checkpoint
     from warpduel.learn.runner import resumed_config
 
     run = Path(run_dir)
-    latest = run / "checkpoints" / "latest.pt"
-    if not (run / "config.toml").is_file() or not latest.is_file():
+    ckpts = run / "checkpoints"
+    # a DD-PPO run saves one latest per rank; every rank holds the same policies
+    latest = next((p for p in (ckpts / "latest.pt", ckpts / "latest.rank0.pt") if p.is_file()), None)
+    if not (run / "config.toml").is_file() or latest is None:
         raise WarpduelError(f"{run}: not a transfer run or store (config.toml, checkpoints/latest.pt)")
+    state = read_checkpoint(latest)["state"]
+    seats = [k.removeprefix("policy_") for k in state if k.startswith("policy_")]
+    if not seats:  # before the config: a pretrain run's config.toml is not a transfer's
+        raise WarpduelError(f"{latest}: holds no player policy (a pretrain run's?)",
+                            hint="pass a `warpduel transfer` run directory or its campaign store")
     cfg = resumed_config(TransferConfig(), run, True, config_from_toml)
     decoder_path = starting_decoder(cfg, run, True)
     decoder = read_decoder(decoder_path)
     check_decoder(cfg.sport, decoder_path, decoder)
     cfg = physics_of_decoder(cfg, decoder_path, decoder, True)
-    state = read_checkpoint(latest)["state"]
-    seats = [k.removeprefix("policy_") for k in state if k.startswith("policy_")]
-    if not seats:
-        raise WarpduelError(f"{latest}: holds no player policy (a pretrain run's?)",
-                            hint="pass a `warpduel transfer` run directory or its campaign store")
+    out = Path(dest) if dest is not None else ckpts
+    if out.exists() and not out.is_dir():
+        raise WarpduelError(f"{out}: a file, not a folder for the player files")
     env = make_competition_env(cfg.sport, num_envs=1, device="cpu", sim=cfg.sim, config=cfg.rules())  # the sizes
-    out = Path(dest) if dest is not None else run / "checkpoints"
     out.mkdir(parents=True, exist_ok=True)
     written = []
     for seat in seats:
         policy = build_player_policy(cfg.sport, env.obs_dim, env.body_dim, env.action_dim, decoder_path, decoder, "cpu")
-        try:
-            policy.load_state_dict({k: v.float() if v.is_floating_point() else v for k, v in state[f"policy_{seat}"].items()})
+        try:  # (a store's float16 weights widen to the policy's float32 as they load)
+            policy.load_state_dict(state[f"policy_{seat}"])
         except RuntimeError as e:
             raise WarpduelError(f"{latest}: the {seat} policy does not fit {decoder_path.name} "
                                 f"({str(e).splitlines()[0]})") from None

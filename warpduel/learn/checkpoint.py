@@ -125,7 +125,12 @@ def read_checkpoint(path: str | os.PathLike, map_location: str | torch.device = 
 def is_compact(path: str | os.PathLike) -> bool:
     """Whether ``path`` is a campaign store's compact checkpoint (learners only; warpduel.campaign);
     False when there is none (a resume then fails on it with its own message)."""
-    return Path(path).is_file() and bool(read_checkpoint(path).get("compact"))
+    if not Path(path).is_file():
+        return False
+    try:  # memory-mapped: only the flag is read, not the weights
+        return bool(torch.load(path, map_location="cpu", weights_only=True, mmap=True).get("compact"))
+    except Exception:  # not readable: the caller's own read of it says why
+        return False
 
 
 def load_checkpoint(

@@ -16,7 +16,8 @@ end (a bout is against one opponent); the draws come from a generator seeded by 
 (and rank) and checkpointed with it. ``priority = "pfsp"`` draws instead in proportion to
 (1 − s)^p, where s is the learner's recent score against that snapshot (win 1, draw ½, loss 0;
 prioritised fictitious self-play, Vinyals et al. 2019): the learner meets most often the past
-opponents it does not beat, so it cannot forget how to beat them while it chases the latest one. Only a world whose snapshot leaves the pool draws mid-bout. Snapshots
+opponents it does not beat, so it cannot forget how to beat them while it chases the latest one.
+Under DD-PPO each rank scores and draws from its own worlds' bouts (checkpointed per rank). Only a world whose snapshot leaves the pool draws mid-bout. Snapshots
 act with their mean action and never learn; their expert-weight state ω̂ lives here (per world),
 is checkpointed, and starts afresh with every draw.
 """
@@ -128,8 +129,9 @@ class OpponentPool:
     def begin(self, iteration: int, policies: list) -> None:
         """Snapshot on schedule (called once per iteration, resumed or not) — or now, if a pool is
         empty (a compact campaign restart keeps no snapshots); worlds without a snapshot draw one."""
-        for scores in self.scores:
-            scores.mul_(self.cfg.pfsp_memory)
+        if self.cfg.priority == "pfsp":
+            for scores in self.scores:
+                scores.mul_(self.cfg.pfsp_memory)
         if iteration % self.cfg.every == 0 or not all(self.players):
             for p, policy in enumerate(policies):
                 self.players[p].append(self._network(p, policy.state_dict()))
@@ -164,10 +166,13 @@ class OpponentPool:
             self._results[learner, 0] += d.sum()
             self._results[learner, 1] += (d & (won == learner)).sum()
             self._results[learner, 2] += (d & (won == p)).sum()
-            # booked to the snapshot each ended bout was against, before the world draws its next
-            ended = d.to(self.scores[p].dtype)
-            score = torch.where(won == learner, 1.0, torch.where(won == p, 0.0, 0.5)) * ended
-            self.scores[p].index_add_(0, self.choice[p].clamp_min(0), torch.stack([ended, score], -1))
+            if self.cfg.priority == "pfsp":  # booked to the snapshot each ended bout was against, before the world draws its next
+                ended = d.to(self.scores[p].dtype)
+                score = torch.where(won == learner, 1.0, torch.where(won == p, 0.0, 0.5)) * ended
+                # summed apart first: multiples of ½ add up exactly in any order (CUDA's index_add_ has none)
+                step = torch.zeros_like(self.scores[p]).index_add_(0, self.choice[p].clamp_min(0),
+                                                                    torch.stack([ended, score], -1))
+                self.scores[p].add_(step)
             self._draw(p, d)
             self.obs[p] = obs[w, p].clone()
 
