@@ -226,6 +226,8 @@ def eval_command(
     sport: str = typer.Option("boxing", help=sports.help_text()),
     bouts: int = typer.Option(10, help="Bouts per pairing (sides swap after half), in parallel worlds."),
     duration: Optional[float] = typer.Option(None, help="Bout length in seconds (default: the sport's official one)."),
+    start_distance: Optional[float] = typer.Option(None, help="Metres between the players at the start, e.g. boxers "
+                                                   "at close range (default: the sport's official distance)."),
     output: Optional[Path] = typer.Option(None, "-o", "--output", help="Plot the table and Elo ratings (.png, .pdf, .svg)."),
     seed: int = typer.Option(0, min=0, max=2**31 - 1, help="Seed for start poses and the random baseline."),
     device: Optional[str] = typer.Option(None, help="cpu or cuda:N (default: the GPU when present)."),
@@ -236,8 +238,8 @@ def eval_command(
     """Round robin between checkpoints and the baselines (random; imitation-only when shipped):
     W/D/L matrix and Elo with 95% CIs."""
     from warpduel.atomic import check_output_path
-    from warpduel.bout import IMITATION, RANDOM, check_duration, check_sport, decided_by, load_player, \
-        round_robin_pairs, run_bouts, shipped_policy, tournament_table
+    from warpduel.bout import IMITATION, RANDOM, check_duration, check_sport, competition_config, decided_by, \
+        load_player, round_robin_pairs, run_bouts, shipped_policy, tournament_table
     from warpduel.player_specs import expand
     from warpduel.tournament import elo_with_intervals, plot_table
 
@@ -245,6 +247,7 @@ def eval_command(
     duration = check_duration(duration, sport)
     if bouts < 1:
         raise WarpduelError(f"--bouts must be at least 1, got {bouts}")
+    competition_config(sport, duration, start_distance)  # a bad --start-distance fails before any player loads
     if output is not None:
         check_output_path(output, (".png", ".pdf", ".svg"))
     baselines = [RANDOM] + ([IMITATION] if shipped_policy(sport, IMITATION).is_file() else [])
@@ -264,13 +267,15 @@ def eval_command(
     pairs, pairing = round_robin_pairs(len(players), bouts)
     with _bout_progress(f"{len(pairs)} bouts", duration, enabled=not as_json) as on_step:
         run = run_bouts(sport, players, pairs, duration=duration, seed=seed, device=device, on_step=on_step,
-                        mixed_physics=mixed_physics)
+                        mixed_physics=mixed_physics, start_distance=start_distance)
     names = [p.name for p in players]
     table = tournament_table(names, run, pairs, pairing)
     elo, low, high = elo_with_intervals(table, seed=seed)
     decided = decided_by(run.bouts)
     if as_json:
         print(json.dumps({"sport": sport, "bouts_per_pairing": bouts, "duration_s": duration, "seed": seed,
+                          "start_distance_m": start_distance,
+                          "mean_closest_m": sum(b.closest_m for b in run.bouts) / len(run.bouts),
                           **table.as_dict(), "elo": elo.tolist(), "elo_low": low.tolist(), "elo_high": high.tolist(),
                           "decided_by": decided}))
         if output is not None:

@@ -173,6 +173,15 @@ def test_eval_consistent(tmp_path, ckpts, capsys, monkeypatch):
     assert png.is_file()
     # every bout is accounted for by what decided it
     assert sum(n for kinds in d["decided_by"].values() for n in kinds.values()) == games.sum() // 2
+    # at close range (boxers' drills): every bout starts, so stays, nearer than from the official 2 m
+    code, out, err = _cli(["eval", "--sport", "boxing", *ckpts["boxing"], "--bouts", "2", "--duration", "0.1",
+                           "--device", "cpu", "--json", "--start-distance", "1.0"], capsys)
+    assert code == 0, err
+    near = json.loads(out.strip().splitlines()[-1])
+    assert near["start_distance_m"] == 1.0 and near["mean_closest_m"] < 1.1 < 1.8 < d["mean_closest_m"]
+    code, out, err = _cli(["eval", "--sport", "boxing", *ckpts["boxing"], "--start-distance", "0.1", "--device", "cpu"],
+                          capsys)
+    assert code != 0 and "--start-distance 0.1" in err and "Traceback" not in err
 
 
 def test_eval_sits_the_imitation_baseline_out_when_its_physics_differ(tmp_path, capsys, monkeypatch):
