@@ -16,9 +16,10 @@ end (a bout is against one opponent); the draws come from a generator seeded by 
 (and rank) and checkpointed with it. ``priority = "pfsp"`` draws instead in proportion to
 (1 − s)^p, where s is the learner's recent score against that snapshot (win 1, draw ½, loss 0;
 prioritised fictitious self-play, Vinyals et al. 2019): the learner meets most often the past
-opponents it does not beat, so it cannot forget how to beat them while it chases the latest one.
-Under DD-PPO each rank scores and draws from its own worlds' bouts (checkpointed per rank). Only a world whose snapshot leaves the pool draws mid-bout. Snapshots
-act with their mean action and never learn; their expert-weight state ω̂ lives here (per world),
+opponents it does not beat, so it cannot forget how to beat them while it chases the latest one
+(a bout without a winner, e.g. a fencer's fall, scores as a draw). Under DD-PPO each rank scores and
+draws from its own worlds' bouts (checkpointed per rank). Only a world whose snapshot leaves the
+pool draws mid-bout. Snapshots act with their mean action and never learn; their expert-weight state ω̂ lives here (per world),
 is checkpointed, and starts afresh with every draw.
 """
 
@@ -166,7 +167,7 @@ class OpponentPool:
             self._results[learner, 0] += d.sum()
             self._results[learner, 1] += (d & (won == learner)).sum()
             self._results[learner, 2] += (d & (won == p)).sum()
-            if self.cfg.priority == "pfsp":  # booked to the snapshot each ended bout was against, before the world draws its next
+            if self.cfg.priority == "pfsp":  # booked to the snapshot the bout was against, before the next draw
                 ended = d.to(self.scores[p].dtype)
                 score = torch.where(won == learner, 1.0, torch.where(won == p, 0.0, 0.5)) * ended
                 # summed apart first: multiples of ½ add up exactly in any order (CUDA's index_add_ has none)
