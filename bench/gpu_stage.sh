@@ -16,7 +16,9 @@
 # order: /tmp/runs/NAME (the machine is still warm: exact), the campaign store campaign/gpu/NAME
 # (tracked in git; a compact warm restart), else it starts fresh; after training it comes back as
 # a compact store in $OUT/store_NAME.tar (rm -rf campaign/gpu/NAME && tar -xf store_NAME.tar, then commit).
-# LATEST=1 also brings back the exact latest.pt in 15 MB parts.
+# LATEST=1 also brings back the exact latest.pt in 15 MB parts. CALL_S=SECONDS (what the device call has
+# left when this script starts, e.g. 570 after a 15 s unpack) shortens the training so that the store is
+# packed and back in $OUT before the call ends (PACK_S, default 60 s, is kept for that).
 set -uo pipefail
 OUT=${OUT:-/tmp/out}; R=${RUNS:-/tmp/runs}; mkdir -p "$OUT" "$R"
 W=${W:-"python3 -P -m warpduel.cli"}; DEV=${DEV:-cuda}  # DEV=cpu EXTRA="--worlds 4 ..." tries a stage on the CPU
@@ -41,9 +43,20 @@ train() {  # KIND SPORT NAME MINUTES ARGS... : start or resume
   [ ! -f "$R/$name/config.toml" ] && [ -f "campaign/gpu/$name/config.toml" ] && cp -r "campaign/gpu/$name" "$R/$name"
   # a resumed run keeps its saved settings (sport, worlds, recipe): only a fresh one gets the arguments
   local args=(--sport "$sport" "$@" ${EXTRA:-}); [ -f "$R/$name/config.toml" ] && args=(--resume)
-  timeout $(( ${minutes%.*} * 60 + 150 )) $W "$kind" --device "$DEV" --run-dir "$R/$name" \
-    --iterations 100000 --time-limit "$minutes" "${args[@]}" > "$OUT/$name.log" 2>&1
-  echo "$name rc $?"; tail -c 600 "$OUT/$name.log"; echo
+  local kill_s=$(( ${minutes%.*} * 60 + 150 ))
+  if [ -n "${CALL_S:-}" ]; then  # what is left of the device call, less packing and bringing back the store
+    local left=$(( CALL_S - SECONDS - ${PACK_S:-60} ))
+    [ "$left" -lt "$kill_s" ] && kill_s=$left
+    # ~90 s of it go to starting up (worlds, kernels) and the iteration running when the limit comes
+    minutes=$(awk -v m="$minutes" -v l="$left" 'BEGIN { t = (l - 90) / 60; printf "%.2f", (t < m ? t : m) }')
+  fi
+  if awk -v m="$minutes" 'BEGIN { exit !(m >= 0.5) }'; then
+    timeout "$kill_s" $W "$kind" --device "$DEV" --run-dir "$R/$name" \
+      --iterations 100000 --time-limit "$minutes" "${args[@]}" > "$OUT/$name.log" 2>&1
+    echo "$name rc $? (time limit $minutes min)"; tail -c 600 "$OUT/$name.log"; echo
+  else
+    echo "$name: no time left to train in this call (CALL_S=$CALL_S); packing what it has"; : > "$OUT/$name.log"
+  fi
   # the reward / episode targets, read with the mean action (training metrics include the noise)
   [ "$kind" = pretrain ] && timeout 120 $W track "$R/$name" --worlds ${TRACK_WORLDS:-1024} --seconds ${TRACK_S:-20} --device "$DEV" --json \
     > "$R/$name/track.json" 2>/dev/null && cat "$R/$name/track.json"
