@@ -55,13 +55,11 @@ def keep_decoder_command(
 @campaign_app.command("players")
 def players_command(
     run_dir: Path = typer.Argument(..., help="A transfer run directory or campaign store (checkpoints/latest.pt)."),
-    dest: Path = typer.Option(None, "--out", "-o", help="Folder for the player files [default: RUN_DIR/checkpoints]."),
+    dest: Path = typer.Option(None, "--out", "-o", help="Folder for the player files (default: RUN_DIR/checkpoints, where a live run keeps them)."),
 ) -> None:
     """Write player_red.pt / player_blue.pt from a transfer run's or store's latest checkpoint.
 
-    A campaign store keeps only the learners in its compact latest.pt; this gives the player
-    files that `warpduel fight --red/--blue` and `warpduel eval` play (float16 weights stay as
-    stored, widened to float32).
+    A store keeps only the learners in its compact latest.pt: these are the files `fight` and `eval` play.
     """
     from warpduel.transfer import export_players
 
