@@ -212,6 +212,7 @@ def test_pfsp_draws_the_snapshots_the_learner_does_not_beat(tmp_path):
     assert pool.scores[1].tolist() == [[3.0, 3.0], [3.0, 1.5], [2.0, 0.0]]
     w = pool.weights(1)
     assert w[2] > w[1] > w[0]
+    assert pool.hardest_scores() == pytest.approx({"red/vs_pool_lowest_score": 0.5 / 3, "blue/vs_pool_lowest_score": 0.5})
     torch.testing.assert_close(w, torch.tensor([(1 - 3.5 / 4) ** 2, (1 - 2 / 4) ** 2, (1 - 0.5 / 3) ** 2]))
     pool.choice[1] = torch.tensor([0, 0, 1, 1, 2, 2, 0, 1])  # (the ended bouts drew anew)
     pool.record(obs, done, winner)  # the scores keep counting; the draws follow the weights
@@ -246,6 +247,7 @@ def test_a_compact_store_may_change_its_pool_and_a_full_run_may_not(tmp_path):
     pack(tmp_path / "run", tmp_path / "store")
     result = transfer(dataclasses.replace(cfg, iterations=3), tmp_path / "store", resume=True, resume_changes=change)
     assert result.iterations == 3 and result.last_metrics["pool_snapshots"] == 2.0
+    assert 0.0 < result.last_metrics["red/vs_pool_lowest_score"] < 1.0  # pfsp's scores reach the metrics
     saved = torch.load(tmp_path / "store" / "checkpoints" / "latest.pt", weights_only=True)
     assert saved["config"]["pool"]["priority"] == "pfsp" and saved["config"]["pool"]["fraction"] == 1.0
     assert saved["state"]["pool"]["choice"][0].numel() == 2  # k = 4 worlds · 1.0 / 2

@@ -117,6 +117,12 @@ class OpponentPool:
         s = (score + 0.5) / (episodes + 1.0)
         return (1.0 - s).clamp_min(1e-6) ** self.cfg.pfsp_power
 
+    def hardest_scores(self) -> dict[str, float]:
+        """pfsp: each learner's lowest score against its opponent's snapshots (this rank's bouts):
+        how far it is from beating every past opponent; one host sync, once per iteration."""
+        lows = [float(((s[:, 1] + 0.5) / (s[:, 0] + 1.0)).min()) if len(s) else 0.5 for s in self.scores]
+        return {f"{side}/vs_pool_lowest_score": lows[1 - i] for i, side in enumerate(("red", "blue"))}
+
     def _draw(self, player: int, where: torch.Tensor) -> None:
         """Worlds ``where`` (k,) start playing a drawn snapshot (uniformly, or by pfsp's weights), with a fresh ω̂."""
         if self.cfg.priority == "pfsp":

@@ -196,6 +196,8 @@ class SelfPlayTrainer:
                 metrics[f"{side}/vs_pool_episodes"] = sums[f"{side}/vs_pool_episodes"]
                 metrics[f"{side}/vs_pool_win_rate"] = sums[f"{side}/vs_pool_wins"] / n
                 metrics[f"{side}/vs_pool_loss_rate"] = sums[f"{side}/vs_pool_losses"] / n
+            if self.pool.cfg.priority == "pfsp":
+                metrics.update(self.pool.hardest_scores())
         return metrics
 
     # ------------------------------------------------------------------ checkpoints
