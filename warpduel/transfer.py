@@ -15,7 +15,7 @@ from warpduel.atomic import atomic_output
 from warpduel.config import SimConfig, check_seed, read_toml, replace_from_mapping, sport_config
 from warpduel.envs.competition_config import BoxingConfig, FencingConfig
 from warpduel.errors import WarpduelError
-from warpduel.learn.checkpoint import is_compact
+from warpduel.learn.checkpoint import is_compact, read_checkpoint
 from warpduel.learn.config import PPOConfig, upgrade_run_settings
 from warpduel.learn.pool import PoolConfig
 from warpduel.learn.rundir import KEPT_PLAYERS
@@ -184,9 +184,8 @@ def export_players(run_dir: str | Path, dest: str | Path | None = None) -> list[
     """Write the player files (``player_SEAT.pt``, as a live run saves them) of a transfer run's
     or campaign store's latest checkpoint into ``dest`` (default: the run's checkpoints/), so that
     `fight` and `eval` can play a store, whose compact checkpoint keeps only the learners."""
-    from warpduel.envs.factory import make_competition_env
-    from warpduel.learn.checkpoint import read_checkpoint
     from warpduel.learn.runner import resumed_config
+    from warpduel.sports import get
 
     run = Path(run_dir)
     ckpts = run / "checkpoints"
@@ -207,15 +206,16 @@ def export_players(run_dir: str | Path, dest: str | Path | None = None) -> list[
     out = Path(dest) if dest is not None else ckpts
     if out.exists() and not out.is_dir():
         raise WarpduelError(f"{out}: a file, not a folder for the player files")
-    env = make_competition_env(cfg.sport, num_envs=1, device="cpu", sim=cfg.sim, config=cfg.rules())  # the sizes
+    # the sizes as `fight` builds its imitation baseline: no world needed (build_player_policy checks them)
+    sport, body_dim = get(cfg.sport), decoder["decoder"]["body_dim"]
     out.mkdir(parents=True, exist_ok=True)
     written = []
     for seat in seats:
-        policy = build_player_policy(cfg.sport, env.obs_dim, env.body_dim, env.action_dim, decoder_path, decoder, "cpu")
+        policy = build_player_policy(cfg.sport, sport.obs_dim, body_dim, sport.action_dim, decoder_path, decoder, "cpu")
         try:  # (a store's float16 weights widen to the policy's float32 as they load)
             policy.load_state_dict(state[f"policy_{seat}"])
         except RuntimeError as e:
             raise WarpduelError(f"{latest}: the {seat} policy does not fit {decoder_path.name} "
                                 f"({str(e).splitlines()[0]})") from None
-        written.append(save_player(out / f"player_{seat}.pt", cfg.sport, env.obs_dim, policy, sim=cfg.sim.dynamics()))
+        written.append(save_player(out / f"player_{seat}.pt", cfg.sport, sport.obs_dim, policy, sim=cfg.sim.dynamics()))
     return written

@@ -19,8 +19,8 @@ prioritised fictitious self-play, Vinyals et al. 2019): the learner meets most o
 opponents it does not beat, so it cannot forget how to beat them while it chases the latest one
 (a bout without a winner, e.g. a fencer's fall, scores as a draw). Under DD-PPO each rank scores and
 draws from its own worlds' bouts (checkpointed per rank). Only a world whose snapshot leaves the
-pool draws mid-bout. Snapshots act with their mean action and never learn; their expert-weight state ω̂ lives here (per world),
-is checkpointed, and starts afresh with every draw.
+pool draws mid-bout. Snapshots act with their mean action and never learn; their expert-weight
+state ω̂ lives here (per world), is checkpointed, and starts afresh with every draw.
 """
 
 from __future__ import annotations
