@@ -172,11 +172,14 @@ def competition_geometry(
     arena_half: wp.vec2,  # half extents of the arena (x, y), centred on the origin
     edge_margin: float,  # a root further out than half - margin is "near the edge"
     close_k: float,
+    close_potential: int,  # 1: T_CLOSE = Φ(s') − Φ(s), Φ = exp(−close_k d²) (potential-based shaping); 0: Φ(s')
+    steps: wp.array[wp.int32],  # (E,) control steps of the episode before this one (0: its first step)
     facing_k: float,
     kappa_k: float,
     kappa_free: float,
     qd_scale: float,  # 1/dt → angular accelerations; 1 → velocity changes per step
     energy_deadzone: float,
+    prev_close: wp.array[wp.float32],  # (2E,) Φ of the previous step (potential shaping), updated here
     terms: wp.array2d[wp.float32],  # (2E, NUM_TERMS): writes T_CLOSE, T_FACING, T_ENERGY
     close_dist: wp.array[wp.float32],  # (2E,) d of r_close
     player_dist: wp.array[wp.float32],  # (2E,) l: horizontal root distance
@@ -213,7 +216,15 @@ def competition_geometry(
             d = wp.min(d, segment_distance(sa, sb, ta, tb) - striker_r[i] - target_r[j])
     d = wp.max(d, 0.0)
     close_dist[row] = d
-    terms[row, T_CLOSE] = wp.exp(-close_k * d * d)
+    phi = wp.exp(-close_k * d * d)
+    if close_potential != 0:
+        # Σ_t (Φ_t+1 − Φ_t) telescopes: standing close earns nothing, only closing in does. The
+        # first step of an episode has no previous Φ and earns 0 (docs/rewards.md#close-shaping).
+        shaped = wp.where(steps[e] == 0, 0.0, phi - prev_close[row])
+        prev_close[row] = phi
+        terms[row, T_CLOSE] = shaped
+    else:
+        terms[row, T_CLOSE] = phi
 
     # r_energy = κ_dist(l) · max(0, Σ_j ‖a_j‖² − deadzone), joint (not root) rates
     s = float(0.0)
@@ -381,6 +392,7 @@ def place_start_states(
     pair_yaw_range: float,
     jitter_pos: float,
     jitter_yaw: float,
+    velocity_scale: float,  # the pose's velocities times this (0: the players start at rest)
     reset_q: wp.array2d[wp.float32],  # (E, 2 * coords_per_player)
     reset_qd: wp.array2d[wp.float32],  # (E, 2 * dofs_per_player)
 ):
@@ -423,13 +435,13 @@ def place_start_states(
     for i in range(FREE_Q, nq):
         reset_q[e, oq + i] = base_q[row, i]
     od = p * nd
-    v = wp.quat_rotate(turn, wp.vec3(base_qd[row, 0], base_qd[row, 1], base_qd[row, 2]))
-    w = wp.quat_rotate(turn, vec_at(base_qd, row, ROOT_ANGVEL))
+    v = wp.quat_rotate(turn, wp.vec3(base_qd[row, 0], base_qd[row, 1], base_qd[row, 2])) * velocity_scale
+    w = wp.quat_rotate(turn, vec_at(base_qd, row, ROOT_ANGVEL)) * velocity_scale
     for i in range(3):
         reset_qd[e, od + i] = v[i]
         reset_qd[e, od + ROOT_ANGVEL + i] = w[i]
     for i in range(FREE_QD, nd):
-        reset_qd[e, od + i] = base_qd[row, i]
+        reset_qd[e, od + i] = base_qd[row, i] * velocity_scale
 
 
 @wp.kernel

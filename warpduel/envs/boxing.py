@@ -13,6 +13,8 @@ Reward per player: r = r_match + w_close r_close + w_facing r_facing − w_energ
 * r_energy = κ_dist(l) max(0, Σ_j ‖a_j‖² − energy_deadzone), a_j = Δ joint_qd over the control step
   (the 51 joint angle rates, root excluded; / dt with energy_per_second, the paper's form),
   κ_dist = 1 − exp(−50 max(0, l − 1)²), l = horizontal root distance (docs/rewards.md#boxing).
+* knock-down (off by default, w_knockdown = 0): a player who falls while the opponent stays up
+  pays w_knockdown to the opponent through r_match (zero-sum, on top of the faller's w_fall).
 * penalties (binary, each ends the episode, ``terminated``): fall (world.fallen: a non-foot shape
   on the ground) → w_fall to the faller; stuck → w_stuck: the players' roots closer than 0.4 m
   for more than 5 s (both players), or a player's root within rope_margin of the ring's edge for
@@ -46,6 +48,6 @@ class BoxingEnv(CompetitionEnv):
                   inputs=[w.strike_force, w.fallen, w.body_state, self._player_dist, self._near_edge,
                           c.min_touch_force, c.force_clip, self.steps_of(c.touch_cooldown_s), c.too_close_dist,
                           self.steps_of(c.too_close_s), self.steps_of(c.near_ropes_s), self.steps_of(c.match_s),
-                          c.w_fall, c.w_stuck],
+                          c.w_fall, c.w_stuck, c.w_knockdown],
                   outputs=[self._steps, self._game, self._ep_stats, self._terms, self._step_stats, self._touch,
                            self._damage, self._terminated, self._truncated, self._done, self._winner, self._reason])

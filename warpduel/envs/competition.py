@@ -253,6 +253,7 @@ class CompetitionEnv:
         self._final_obs = wp.zeros((R, self.obs_dim), dtype=f)
         self._terms = wp.zeros((R, K.NUM_TERMS), dtype=f)
         self._close_dist = wp.zeros(R, dtype=f)
+        self._prev_close = wp.zeros(R, dtype=f)
         self._player_dist = wp.zeros(R, dtype=f)
         self._near_edge = wp.zeros(R, dtype=i)
         self._prev_qd = wp.zeros(w.state_0.joint_qd.shape[0], dtype=f)
@@ -369,8 +370,9 @@ class CompetitionEnv:
                   inputs=[w.state_0.body_q, w.facing, w.state_0.joint_qd, self._prev_qd, lay.dofs_per_player, FREE_DOFS,
                           lay.bodies_per_world, lay.links, sl, sa, sb, sr, tl, ta, tb, tr,
                           wp.vec2(0.5 * self.arena_size[0], 0.5 * self.arena_size[1]), self._edge_margin(),
-                          c.close_k, c.facing_k, c.kappa_k, c.kappa_free_dist,
-                          1.0 / self.dt if c.energy_per_second else 1.0, c.energy_deadzone],
+                          c.close_k, int(c.close_shaping == "potential"), self._steps, c.facing_k, c.kappa_k,
+                          c.kappa_free_dist, 1.0 / self.dt if c.energy_per_second else 1.0, c.energy_deadzone,
+                          self._prev_close],
                   outputs=[self._terms, self._close_dist, self._player_dist, self._near_edge])
 
     def _judge(self) -> None:
@@ -402,7 +404,8 @@ class CompetitionEnv:
                                      qd_out=self._base_qd)
         wp.launch(K.place_start_states, dim=(self.num_envs, 2),
                   inputs=[mask, self._base_q, self._base_qd, self.seed, self._rng_counter, 0.5 * c.start_distance,
-                          0.5 * c.start_distance_range, c.start_pair_yaw, c.start_jitter_pos, c.start_jitter_yaw],
+                          0.5 * c.start_distance_range, c.start_pair_yaw, c.start_jitter_pos, c.start_jitter_yaw,
+                          c.start_velocity_scale],
                   outputs=[self._reset_q, self._reset_qd])
         wp.launch(K.advance_counter, dim=1, inputs=[self._rng_counter])
         self.world.reset(mask, self._reset_q, self._reset_qd)
@@ -415,9 +418,11 @@ class CompetitionEnv:
     # ------------------------------------------------------------------ checkpoints
     _STATE = ("_steps", "_game", "_prev_qd", "_obs", "_ep_stats", "_rng_counter", "_clip", "_time", "_base_q",
               "_base_qd", "_tot_stats", "_tot_terms", "_tot_misc")
+    # state added later: a checkpoint written before it loads with the array at its fresh value
+    _LATER_STATE = ("_prev_close",)
 
     def state_dict(self) -> dict[str, Any]:
-        state = arrays_state(self, self._STATE)
+        state = arrays_state(self, self._STATE + self._LATER_STATE)
         state["world"] = self.world.state_dict()
         if self.library is not None:
             state.update(self.library.rng_state())
@@ -425,6 +430,7 @@ class CompetitionEnv:
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         load_arrays(self, self._STATE, state, self.wp_device)
+        load_arrays(self, tuple(n for n in self._LATER_STATE if n[1:] in state), state, self.wp_device)
         self.world.load_state_dict(state["world"])
         if self.library is not None and "library_counter" in state:
             self.library.load_rng_state(state)

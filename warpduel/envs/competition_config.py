@@ -13,6 +13,9 @@ from dataclasses import dataclass, fields
 from warpduel.errors import WarpduelError
 
 
+CLOSE_SHAPINGS = ("dense", "potential")
+
+
 @dataclass(frozen=True)
 class CompetitionConfig:
     """What both sports share: the dense shaping terms, touch detection, start placement."""
@@ -22,6 +25,10 @@ class CompetitionConfig:
     w_facing: float = 0.0
     w_energy: float = 0.0
     close_k: float = 3.0  # r_close = exp(−close_k d²)
+    # "dense": r_close = Φ(s') = exp(−close_k d²) every step (the paper); "potential": r_close =
+    # Φ(s') − Φ(s), potential-based shaping whose sum over an episode telescopes, so standing close
+    # earns nothing and only closing in pays (docs/rewards.md#close-shaping).
+    close_shaping: str = "dense"
     facing_k: float = 5.0  # r_facing = exp(−facing_k |v̄·v̂ − 1|)
     # r_energy = κ_dist · max(0, Σ_j ‖a_j‖² − energy_deadzone), κ_dist = 1 − exp(−k max(0, l − free)²)
     kappa_k: float = 50.0
@@ -51,6 +58,9 @@ class CompetitionConfig:
     # Reference-state init: start poses from the motion library when clips are given, else the
     # rest pose.
     use_reference_init: bool = True
+    # The start pose's velocities (a clip frame's) times this: 1 keeps them (the paper's reference-state
+    # init), 0 starts both players at rest in the sampled pose (docs/rewards.md#start-states).
+    start_velocity_scale: float = 1.0
 
     def section(self) -> str:
         """The TOML table / --set prefix of these rules (``boxing``, ``fencing``)."""
@@ -61,6 +71,11 @@ class CompetitionConfig:
             v = getattr(self, f.name)
             if isinstance(v, float) and not v >= 0:  # every number of the rules is a length, time, force or weight
                 raise WarpduelError(f"{self.section()}.{f.name} must be ≥ 0, got {v}")
+        if self.close_shaping not in CLOSE_SHAPINGS:
+            raise WarpduelError(f"{self.section()}.close_shaping must be one of {', '.join(CLOSE_SHAPINGS)}, "
+                                f"got {self.close_shaping!r}")
+        if self.start_velocity_scale > 1.0:
+            raise WarpduelError(f"{self.section()}.start_velocity_scale must be in [0, 1], got {self.start_velocity_scale}")
         if self.force_clip < self.min_touch_force:
             raise WarpduelError(f"{self.section()}.force_clip ({self.force_clip} N) must be at least min_touch_force "
                                 f"({self.min_touch_force} N)")
@@ -83,6 +98,9 @@ class BoxingConfig(CompetitionConfig):
     w_facing: float = 0.05
     w_energy: float = 0.001
     w_stuck: float = 30.0
+    # Zero-sum knock-down: a player who falls while the opponent stays up pays w_knockdown to the
+    # opponent (on top of w_fall). 0 is the paper's reward; docs/rewards.md#knock-down says why >0.
+    w_knockdown: float = 0.0
     touch_cooldown_s: float = 0.5  # cfg: no scoring touch within this time of the last one
     match_s: float = 60.0  # → truncated
     too_close_dist: float = 0.4  # m: "stuck" when closer than this ...
