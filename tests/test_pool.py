@@ -252,3 +252,23 @@ def test_a_compact_store_may_change_its_pool_and_a_full_run_may_not(tmp_path):
     assert saved["config"]["pool"]["priority"] == "pfsp" and saved["config"]["pool"]["fraction"] == 1.0
     assert saved["state"]["pool"]["choice"][0].numel() == 2  # k = 4 worlds · 1.0 / 2
     assert "priority = \"pfsp\"" in (tmp_path / "store" / "config.toml").read_text()
+
+
+def test_a_compact_store_may_change_its_worlds_and_a_full_run_may_not(tmp_path):
+    """A store keeps no env state: a GPU store of 4096 worlds continues on a CPU at a few, by
+    ``--worlds`` (a fixed flag elsewhere) or ``--set worlds=``; a full run's env state has its size."""
+    from warpduel.campaign import pack
+
+    path, _ = _decoder(tmp_path, "fencing")
+    cfg = TransferConfig(sport="fencing", source=str(path), worlds=4, iterations=1, seed=2, checkpoint_every=1,
+                         schedule=TransferSchedule("e2e"), ppo=PPO_TINY, pool=POOL)
+    transfer(cfg, tmp_path / "run")
+    fewer = {"_fixed": {"--worlds": ("worlds", 2)}}
+    with pytest.raises(WarpduelError, match="--worlds was 4"):
+        transfer(dataclasses.replace(cfg, iterations=2), tmp_path / "run", resume=True, resume_changes=fewer)
+    pack(tmp_path / "run", tmp_path / "store")
+    result = transfer(dataclasses.replace(cfg, iterations=2), tmp_path / "store", resume=True, resume_changes=fewer)
+    assert result.iterations == 2
+    assert "worlds = 2" in (tmp_path / "store" / "config.toml").read_text()
+    saved = torch.load(tmp_path / "store" / "checkpoints" / "latest.pt", weights_only=True)
+    assert saved["state"]["pool"]["choice"][0].numel() == 1  # k = 2 worlds · 0.5 / 2 (POOL's fraction)

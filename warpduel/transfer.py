@@ -144,8 +144,9 @@ def transfer(cfg: TransferConfig, run_dir: str | Path, *, device: str = "cpu", r
     from warpduel.learn.runner import Runner, resumed_config
     from warpduel.learn.selfplay import SelfPlayTrainer
 
-    # a compact store keeps no opponent snapshots (its pool starts afresh), so it may change the pool's settings
-    also = ("pool",) if resume and is_compact(Path(run_dir) / "checkpoints" / "latest.pt") else ()
+    # a compact store keeps no opponent snapshots (its pool starts afresh) and no env state, so it may
+    # change the pool's settings and its number of worlds (a GPU store continued on a CPU)
+    also = ("pool", "worlds") if resume and is_compact(Path(run_dir) / "checkpoints" / "latest.pt") else ()
     cfg = resumed_config(cfg, run_dir, resume, config_from_toml, resume_changes, apply_overrides, also=also)
     cfg.validate()
     decoder_path = starting_decoder(cfg, Path(run_dir), resume)

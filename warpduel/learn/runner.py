@@ -62,6 +62,9 @@ def resumed_config(cfg: Any, run_dir: str | Path, resume: bool, read: Callable[[
     saved = dataclasses.replace(read(path), iterations=cfg.iterations)
     changes = dict(changes or {})
     for flag, (setting, value) in changes.pop("_fixed", {}).items():
+        if setting in also:  # a flag for a setting this resume may change is a change like --set's
+            changes.setdefault(setting, value)
+            continue
         was = functools.reduce(getattr, setting.split("."), saved)
         if was != value:
             raise WarpduelError(f"--resume continues {run_dir} with its saved settings: {flag} was {was!r}, "
