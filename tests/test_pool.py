@@ -272,3 +272,33 @@ def test_a_compact_store_may_change_its_worlds_and_a_full_run_may_not(tmp_path):
     assert "worlds = 2" in (tmp_path / "store" / "config.toml").read_text()
     saved = torch.load(tmp_path / "store" / "checkpoints" / "latest.pt", weights_only=True)
     assert saved["state"]["pool"]["choice"][0].numel() == 1  # k = 2 worlds · 0.5 / 2 (POOL's fraction)
+
+
+def test_a_gated_pool_keeps_its_opponent_until_the_learner_beats_it(tmp_path):
+    """join_score: red's next snapshot joins only once blue's learner scores ≥ join_score against
+    red's pool; until then red's scheduled snapshots are skipped. The gate survives a checkpoint."""
+    env, policies = _boxing_players(tmp_path, 1)
+    E, D = 8, env.obs_dim
+    cfg = PoolConfig(size=3, every=1, fraction=1.0, join_score=0.7, pfsp_memory=1.0)
+    pool = OpponentPool(cfg, policies, torch.zeros(E, 2, D), seed=1)
+    pool.begin(0, policies)  # empty pools always take their first snapshot
+    assert [len(p) for p in pool.players] == [1, 1]
+    pool.begin(1, policies)
+    assert [len(p) for p in pool.players] == [1, 1]  # nobody beaten yet (½ from the pseudo-bout)
+    obs, done = torch.zeros(E, 2, D), torch.ones(E, dtype=torch.bool)
+    winner = torch.full((E,), 2)  # worlds 0-3 (red learns against blue's snapshot): draws
+    winner[4:] = 1  # worlds 4-7: blue learns against red's snapshot and wins all four
+    pool.act(torch.zeros(E, 2, env.action_dim))
+    pool.record(obs, done, winner)
+    assert pool.gate_scores().tolist() == pytest.approx([(0.5 + 2.0) / 5.0, 4.5 / 5.0])
+    assert pool.beaten(0) and not pool.beaten(1)
+    saved = pool.state_dict()
+    pool.begin(2, policies)
+    assert [len(p) for p in pool.players] == [2, 1]  # red's snapshot joined, blue's pool stays frozen
+    assert pool.gate_scores().tolist() == pytest.approx([0.5, 0.5])  # blue's score restarted against the new red
+    pool.load_state_dict(saved)
+    assert pool.beaten(0) and [len(p) for p in pool.players] == [1, 1]
+    metrics = pool.take_results()
+    assert metrics["blue/vs_pool_gate_score"] == pytest.approx(0.9)
+    with pytest.raises(WarpduelError, match="join_score must be in"):
+        PoolConfig(size=2, join_score=1.0).validate()

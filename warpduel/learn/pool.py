@@ -17,7 +17,11 @@ end (a bout is against one opponent); the draws come from a generator seeded by 
 (1 − s)^p, where s is the learner's recent score against that snapshot (win 1, draw ½, loss 0;
 prioritised fictitious self-play, Vinyals et al. 2019): the learner meets most often the past
 opponents it does not beat, so it cannot forget how to beat them while it chases the latest one
-(a bout without a winner, e.g. a fencer's fall, scores as a draw). Under DD-PPO each rank scores and
+(a bout without a winner, e.g. a fencer's fall, scores as a draw). ``join_score`` > 0 freezes a
+player's pool until it is beaten: its scheduled snapshot joins only once the opponent's learner
+scores at least that against the pool (decayed like pfsp's scores), and the score then starts
+afresh; with ``fraction = 1`` no world pits the two learners against each other, so each learns
+a best response to frozen opponents and self-play cannot chase its own tail. Under DD-PPO each rank scores and
 draws from its own worlds' bouts (checkpointed per rank). Only a world whose snapshot leaves the
 pool draws mid-bout. Snapshots act with their mean action and never learn; their expert-weight
 state ω̂ lives here (per world), is checkpointed, and starts afresh with every draw.
@@ -45,6 +49,10 @@ class PoolConfig:
     priority: str = "uniform"  # how a pool world draws its snapshot: "uniform" or "pfsp" (by the learner's score)
     pfsp_power: float = 2.0  # pfsp: weight (1 - score)^power; higher favours the hardest snapshots more
     pfsp_memory: float = 0.95  # pfsp: the scores' per-iteration decay (older bouts count less: the learner changes)
+    # > 0: a player's new snapshot joins (on schedule) only once its opponent's learner scores at least
+    # this against that player's pool (win 1, draw ½, loss 0, decayed by pfsp_memory): opponents stay
+    # frozen until they are beaten (TimeChamber's rule; docs/training.md#opponent-pool). 0: always join.
+    join_score: float = 0.0
 
     @property
     def enabled(self) -> bool:
@@ -57,6 +65,8 @@ class PoolConfig:
             raise WarpduelError(f"pool.fraction must be in (0, 1], got {self.fraction}")
         if self.priority not in PRIORITIES:
             raise WarpduelError(f"pool.priority must be one of {', '.join(PRIORITIES)}, got {self.priority!r}")
+        if not 0.0 <= self.join_score < 1.0:
+            raise WarpduelError(f"pool.join_score must be in [0, 1) (0: snapshots join on schedule), got {self.join_score}")
         if self.pfsp_power < 0 or not 0.0 <= self.pfsp_memory <= 1.0:
             raise WarpduelError(f"pool.pfsp_power must be >= 0 and pool.pfsp_memory in [0, 1] "
                                 f"(got {self.pfsp_power}, {self.pfsp_memory})")
@@ -88,6 +98,8 @@ class OpponentPool:
         self._results = torch.zeros(2, 3, device=self.device)  # per learner: episodes, wins, losses
         # per snapshot of each player, its learner's decayed (episodes, score) against it: pfsp's weights
         self.scores = [torch.zeros(0, 2, device=self.device) for _ in (0, 1)]
+        # per learner, its decayed (episodes, score) against the opponent's whole pool: join_score's gate
+        self.gate = torch.zeros(2, 2, device=self.device)
 
     @property
     def snapshots(self) -> list[list[dict[str, torch.Tensor]]]:
@@ -123,6 +135,16 @@ class OpponentPool:
         lows = [float(((s[:, 1] + 0.5) / (s[:, 0] + 1.0)).min()) if len(s) else 0.5 for s in self.scores]
         return {f"{side}/vs_pool_lowest_score": lows[1 - i] for i, side in enumerate(("red", "blue"))}
 
+    def gate_scores(self) -> torch.Tensor:
+        """Each learner's (red, blue) score against its opponent's pool, counted from half a
+        point in one pseudo-bout; one host sync."""
+        return ((self.gate[:, 1] + 0.5) / (self.gate[:, 0] + 1.0)).cpu()
+
+    def beaten(self, player: int) -> bool:
+        """Whether ``player``'s pool may take a new snapshot: always without a gate, else once the
+        opponent's learner scores at least join_score against it."""
+        return self.cfg.join_score <= 0.0 or float(self.gate_scores()[1 - player]) >= self.cfg.join_score
+
     def _draw(self, player: int, where: torch.Tensor) -> None:
         """Worlds ``where`` (k,) start playing a drawn snapshot (uniformly, or by pfsp's weights), with a fresh ω̂."""
         if self.cfg.priority == "pfsp":
@@ -139,8 +161,12 @@ class OpponentPool:
         if self.cfg.priority == "pfsp":
             for scores in self.scores:
                 scores.mul_(self.cfg.pfsp_memory)
+        self.gate.mul_(self.cfg.pfsp_memory)
         if iteration % self.cfg.every == 0 or not all(self.players):
             for p, policy in enumerate(policies):
+                if self.players[p] and not self.beaten(p):
+                    continue  # p's snapshots stay as they are until its opponent's learner beats them
+                self.gate[1 - p].zero_()  # a new opponent: its learner's score starts afresh
                 self.players[p].append(self._network(p, policy.state_dict()))
                 dropped = max(0, len(self.players[p]) - self.cfg.size)
                 del self.players[p][:dropped]
@@ -173,6 +199,9 @@ class OpponentPool:
             self._results[learner, 0] += d.sum()
             self._results[learner, 1] += (d & (won == learner)).sum()
             self._results[learner, 2] += (d & (won == p)).sum()
+            ended_f = d.to(self.gate.dtype)
+            self.gate[learner, 0] += ended_f.sum()
+            self.gate[learner, 1] += (torch.where(won == learner, 1.0, torch.where(won == p, 0.0, 0.5)) * ended_f).sum()
             if self.cfg.priority == "pfsp":  # booked to the snapshot the bout was against, before the next draw
                 ended = d.to(self.scores[p].dtype)
                 score = torch.where(won == learner, 1.0, torch.where(won == p, 0.0, 0.5)) * ended
@@ -186,15 +215,19 @@ class OpponentPool:
     def take_results(self) -> dict[str, float]:
         """Sums since the last call, per learner: episodes against a snapshot, wins, losses."""
         r, self._results = self._results.cpu(), torch.zeros_like(self._results)
-        return {f"{side}/vs_pool_{k}": float(r[i, j]) for i, side in enumerate(("red", "blue"))
-                for j, k in enumerate(("episodes", "wins", "losses"))}
+        out = {f"{side}/vs_pool_{k}": float(r[i, j]) for i, side in enumerate(("red", "blue"))
+               for j, k in enumerate(("episodes", "wins", "losses"))}
+        if self.cfg.join_score > 0.0:
+            out.update({f"{side}/vs_pool_gate_score": float(g) for side, g in zip(("red", "blue"), self.gate_scores())})
+        return out
 
     # checkpoints --------------------------------------------------------------------------------
     def state_dict(self) -> dict[str, Any]:
         # the snapshots are views of the frozen networks' weights, which nothing changes in place
         return {"snapshots": self.snapshots, "choice": [c.clone() for c in self.choice],
                 "omega": [o.clone() for o in self.omega], "obs": [o.clone() for o in self.obs],
-                "generator": self.generator.get_state(), "scores": [s.clone() for s in self.scores]}
+                "generator": self.generator.get_state(), "scores": [s.clone() for s in self.scores],
+                "gate": self.gate.clone()}
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         d = self.device
@@ -204,6 +237,7 @@ class OpponentPool:
         self.scores = [s.to(d).clone() for s in state["scores"]] if "scores" in state else \
             [torch.zeros(len(pool), 2, device=d) for pool in self.players]  # checkpoints from before the scores
         self.obs = [o.to(d).clone() for o in state["obs"]]
+        self.gate = state["gate"].to(d).clone() if "gate" in state else torch.zeros(2, 2, device=d)  # (older checkpoints)
         if "choice" in state:
             self.choice = [c.to(d).clone() for c in state["choice"]]
             self.generator.set_state(state["generator"].cpu())
