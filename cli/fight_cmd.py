@@ -56,8 +56,9 @@ def _device(device: Optional[str]) -> str:
 def fight_command(
     sport: str = typer.Option("boxing", help=sports.help_text()),
     red: Optional[str] = typer.Option(None, help="Red player: a player_*.pt from `warpduel transfer`, `random` or "
-                                      "`imitation` (motor skills without tactics) "
-                                      "(default: the shipped policy)."),
+                                      "`imitation` (motor skills without tactics: the shipped decoder under an "
+                                      "untrained task encoder; `imitation:RUN` takes RUN's decoder, a pretrain run, "
+                                      "campaign store or decoder.pt) (default: the shipped policy)."),
     blue: Optional[str] = typer.Option(None, help="Blue player, as --red."),
     export: Optional[Path] = typer.Option(None, help="Write the first bout as USD (.usd, .usda, .usdc), BVH "
                                           "(bout.bvh -> bout_red.bvh + bout_blue.bvh, Y-up metres) or a "

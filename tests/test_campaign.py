@@ -140,3 +140,50 @@ def test_a_pretrain_run_has_no_players_to_export_or_eval(run):
     with pytest.raises(WarpduelError, match="no player_") as e:
         expand([str(run)])
     assert "campaign players" not in e.value.hint  # not a store: the hint for run directories
+
+
+def test_imitation_colon_plays_a_runs_decoder_under_an_untrained_encoder(run, tmp_path):
+    """``imitation:RUN`` (fight / eval specs): the decoder of a pretrain run or store as the
+    tactics-free baseline, so a campaign decoder's falls can be counted before any transfer."""
+    from warpduel.bout import load_player, run_bouts
+
+    store = tmp_path / "store"
+    pack(run, store)
+    for where in (run, store, resolve_decoder(run)):
+        player = load_player(f"imitation:{where}", "boxing")
+        assert player.name == f"imitation:{where.name}" and player.policy is not None
+    result = run_bouts("boxing", [player, player], [(0, 1)], duration=0.2, device="cpu")
+    assert len(result.bouts) == 1
+    with pytest.raises(WarpduelError, match="no imitation decoder found"):
+        load_player(f"imitation:{tmp_path / 'none'}", "boxing")
+
+
+def test_pack_on_a_full_disk_leaves_the_old_store_whole(run, tmp_path):
+    """The new store is written beside the old one before anything is removed: a write that fails
+    (here the file-size limit of the process, as a full disk fails it) leaves the store resumable."""
+    import subprocess
+    import sys
+
+    store = tmp_path / "store"
+    pack(run, store)
+    before = {p.relative_to(store): p.read_bytes() for p in store.rglob("*") if p.is_file() and p.name != ".lock"}
+    script = ("import resource, signal\n"
+              "signal.signal(signal.SIGXFSZ, signal.SIG_IGN)\n"
+              "resource.setrlimit(resource.RLIMIT_FSIZE, (64 * 1024, resource.RLIM_INFINITY))\n"
+              "from warpduel.campaign import pack\n"
+              "from warpduel.errors import WarpduelError\n"
+              f"try:\n    pack({str(run)!r}, {str(store)!r}, half=False)\n"
+              "except WarpduelError as e:\n    print('REFUSED', e.message)\n")
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
+    assert "REFUSED" in out.stdout and "unchanged" in out.stdout, out.stdout + out.stderr
+    after = {p.relative_to(store): p.read_bytes() for p in store.rglob("*") if p.is_file() and p.name != ".lock"}
+    assert after == before and not (store / ".packing").exists()
+
+
+def test_pack_refuses_a_folder_of_other_files(run, tmp_path):
+    other = tmp_path / "photos"
+    other.mkdir()
+    (other / "holiday.jpg").write_bytes(b"jpg")
+    with pytest.raises(WarpduelError, match="not a store's"):
+        pack(run, other)
+    assert sorted(p.name for p in other.iterdir()) == ["holiday.jpg"]

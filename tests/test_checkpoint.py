@@ -99,7 +99,7 @@ def test_save_is_atomic(tmp_path, monkeypatch):
         raise OSError("disk full")  # fails after writing part of the data
 
     monkeypatch.setattr(torch, "save", broken_save)
-    with pytest.raises(OSError):
+    with pytest.raises(WarpduelError, match="cannot write .disk full"):
         save_checkpoint(path, {"a": _Part(2)}, iteration=2)
     monkeypatch.undo()
     assert [p.name for p in path.parent.iterdir()] == ["ckpt.pt"]  # no temp file left behind

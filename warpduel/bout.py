@@ -114,6 +114,12 @@ def load_player(spec: str, sport: str, name: str | None = None) -> Player:
         return Player(name or RANDOM)
     if spec == IMITATION:
         return imitation_player(sport)
+    if spec.startswith(IMITATION + ":"):  # another decoder: a pretrain run, campaign store, checkpoint or decoder.pt
+        from warpduel.players import resolve_decoder
+
+        where = spec.split(":", 1)[1]
+        player = imitation_player(sport, resolve_decoder(where))
+        return dataclasses.replace(player, name=name or f"{IMITATION}:{Path(where).name}")
     from warpduel.players import read_player
 
     path = Path(spec)

@@ -58,6 +58,11 @@ def pack(run_dir: str | Path, dest: str | Path, *, keep_optimizer: bool = False,
     # player files (`campaign players`) are derived from the store's latest.pt: not a run's own; replaced below
     own = sorted(p.name for p in (out / "checkpoints").glob("*.pt") if p.name != "latest.pt"
                  and not p.name.startswith("player_")) if (out / "checkpoints").is_dir() else []
+    foreign = sorted(p.name for p in out.iterdir() if p.name not in STORE_ENTRIES) if out.is_dir() else []
+    if foreign:
+        raise WarpduelError(f"{out}: holds files that are not a store's ({', '.join(foreign[:3])}"
+                            f"{', …' if len(foreign) > 3 else ''}); packing would mix the run in with them",
+                            hint="pack into a new folder or an existing store")
     if own and not force:
         raise WarpduelError(f"{out}: holds a full run (checkpoints/{own[0]}, {len(own)} checkpoint files), not a "
                             f"store; packing would delete them", hint="pack into a new folder (is the order RUN_DIR "
@@ -71,28 +76,51 @@ def pack(run_dir: str | Path, dest: str | Path, *, keep_optimizer: bool = False,
         lock.close()
 
 
+# what a store or a run directory holds; anything else in DEST is someone else's and is not packed over
+STAGING = ".packing"
+STORE_ENTRIES = set(RUN_FILES) | {"checkpoints", "tb", ".lock", STAGING}
+
+
 def _write_store(src: Path, out: Path, payload: dict, half: bool) -> dict[str, int]:
+    """Write every new file beside the old store first (``out/.packing``), then move them into
+    place and only then remove what the old store had and the new one has not: a full disk or a
+    kill while writing leaves the old store whole (a store is the campaign's only copy)."""
     from warpduel.atomic import atomic_output
 
+    staging = out / STAGING
+    shutil.rmtree(staging, ignore_errors=True)  # a pack killed before its moves
+    written = {}
+    try:
+        (staging / "checkpoints").mkdir(parents=True)
+        for name in RUN_FILES:
+            if not (src / name).is_file():
+                continue
+            if name.endswith(".pt") and half:  # the starting decoder: only its description matters on resume
+                from warpduel.ship import compact_checkpoint
+
+                compact_checkpoint(src / name, staging / name)
+            else:
+                with atomic_output(staging / name) as tmp:
+                    shutil.copyfile(src / name, tmp)
+            written[name] = (staging / name).stat().st_size
+        atomic_torch_save(payload, staging / "checkpoints" / "latest.pt")
+        written["checkpoints/latest.pt"] = (staging / "checkpoints" / "latest.pt").stat().st_size
+    except (OSError, WarpduelError) as e:
+        shutil.rmtree(staging, ignore_errors=True)
+        why = e.message if isinstance(e, WarpduelError) else (e.strerror or str(e))
+        raise WarpduelError(f"{out}: cannot write the store ({why}); the store there is unchanged",
+                            hint="free some disk space and pack again") from None
+    for name in written:  # renames within one folder: atomic, and they need no space
+        (staging / name).replace(out / name)
+    for name in RUN_FILES:
+        if name not in written:
+            (out / name).unlink(missing_ok=True)  # a file of what was there before, not of this run
     for stale in (out / "checkpoints").glob("*.pt"):
-        stale.unlink()
+        if stale.name != "latest.pt":
+            stale.unlink()
     # past players a run resumed in DEST kept (transfer's keep_players_every): not part of a store
     shutil.rmtree(out / "checkpoints" / KEPT_PLAYERS, ignore_errors=True)
-    written = {}
-    for name in RUN_FILES:
-        if not (src / name).is_file():
-            (out / name).unlink(missing_ok=True)  # a file of what was there before, not of this run
-            continue
-        if name.endswith(".pt") and half:  # the starting decoder: only its description matters on resume
-            from warpduel.ship import compact_checkpoint
-
-            compact_checkpoint(src / name, out / name)
-        else:
-            with atomic_output(out / name) as tmp:
-                shutil.copyfile(src / name, tmp)
-        written[name] = (out / name).stat().st_size
-    atomic_torch_save(payload, out / "checkpoints" / "latest.pt")
-    written["checkpoints/latest.pt"] = (out / "checkpoints" / "latest.pt").stat().st_size
+    shutil.rmtree(staging, ignore_errors=True)
     return written
 
 

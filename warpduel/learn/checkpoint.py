@@ -42,8 +42,14 @@ def atomic_torch_save(obj: Any, path: str | os.PathLike) -> Path:
 
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    with atomic_output(path, sync=True) as tmp:
-        torch.save(obj, tmp)
+    try:
+        with atomic_output(path, sync=True) as tmp:
+            torch.save(obj, tmp)
+    except (OSError, RuntimeError) as e:
+        # torch's writer reports a full disk as a RuntimeError ("enforce fail at inline_container.cc")
+        why = getattr(e, "strerror", None) or str(e).splitlines()[0]
+        raise WarpduelError(f"{path}: cannot write ({why})",
+                            hint="is the disk full? The file there before (if any) is unchanged") from None
     return path
 
 
