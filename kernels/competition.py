@@ -388,7 +388,7 @@ def place_start_states(
     seed: int,
     counter: wp.array[wp.int32],  # (1,) restarts so far (advanced by advance_counter)
     half_distance: float,
-    half_distance_range: float,
+    half_distance_range: wp.array[wp.float32],  # (1,) on the device: a schedule may change it between steps
     pair_yaw_range: float,
     jitter_pos: float,
     jitter_yaw: float,
@@ -408,7 +408,7 @@ def place_start_states(
     call = wp.rand_init(seed, counter[0])
     pair_state = wp.rand_init(wp.randi(call), e * 3)
     pair = (2.0 * wp.randf(pair_state) - 1.0) * pair_yaw_range
-    half = half_distance - wp.randf(pair_state) * half_distance_range  # drawn after the yaw: same yaws as before
+    half = half_distance - wp.randf(pair_state) * half_distance_range[0]  # drawn after the yaw: same yaws as before
     state = wp.rand_init(wp.randi(call), e * 3 + 1 + p)
     jx = (2.0 * wp.randf(state) - 1.0) * jitter_pos
     jy = (2.0 * wp.randf(state) - 1.0) * jitter_pos

@@ -375,19 +375,23 @@ def test_start_distance_range_draws_each_world_its_own_distance(env):
     base = env.cfg
     try:
         dists = []
-        env.cfg = dataclasses.replace(base, start_distance=2.0, start_distance_range=1.5)
+        env.cfg = dataclasses.replace(base, start_distance=2.0)
+        env.set_start_distance_range(1.5)  # what start_distance_range = 1.5 sets at construction
         for _ in range(4):
             env.reset()
             q = env.world.state_0.joint_q.numpy().reshape(E, 2, -1)
             dists.append(np.hypot(*(q[:, 1, :2] - q[:, 0, :2]).T))
         dists = np.concatenate(dists)
         assert dists.min() >= 0.5 - 1e-5 and dists.max() <= 2.0 + 1e-5 and dists.std() > 0.1
-        env.cfg = dataclasses.replace(base, start_distance=2.0)
+        env.set_start_distance_range(0.0)
         env.reset()
         q = env.world.state_0.joint_q.numpy().reshape(E, 2, -1)
         np.testing.assert_allclose(np.hypot(*(q[:, 1, :2] - q[:, 0, :2]).T), 2.0, atol=1e-5)
+        with pytest.raises(WarpduelError, match="start-distance range must be in"):
+            env.set_start_distance_range(2.0)
     finally:
         env.cfg = base
+        env.set_start_distance_range(base.start_distance_range)
         env.reset()
     with pytest.raises(WarpduelError, match="start_distance_range"):
         FencingConfig(start_distance=1.0, start_distance_range=1.0).validate()

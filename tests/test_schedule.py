@@ -160,3 +160,29 @@ def test_exploration_noise_anneals_geometrically_from_the_decoders_sigma():
 def test_inconsistent_annealing(kwargs, match):
     with pytest.raises(WarpduelError, match=match):
         TransferSchedule(**kwargs).validate()
+
+
+def test_start_widening_shrinks_the_range_linearly_to_the_official_distance():
+    s = TransferSchedule(start_widen_iters=100, start_widen_from=50)
+    assert [s.start_range(i, 1.5) for i in (0, 50, 100, 150, 400)] == [1.5, 1.5, 0.75, 0.0, 0.0]
+    assert TransferSchedule().start_range(1000, 1.5) == 1.5  # off: the sport's range throughout
+    with pytest.raises(WarpduelError, match="start_widen_iters"):
+        TransferSchedule(start_widen_iters=-1).validate()
+
+
+def test_a_transfer_widens_its_starts_and_the_env_draws_from_the_narrowed_range(tmp_path):
+    """The env's range follows the schedule every iteration (a device value: no recapture), the
+    metrics say what it was, and a resumed run continues the widening where it was."""
+    from tests.test_pool import PPO_TINY, _decoder
+    from warpduel.envs.competition_config import FencingConfig
+    from warpduel.transfer import TransferConfig, transfer
+
+    path, _ = _decoder(tmp_path, "fencing")
+    cfg = TransferConfig(sport="fencing", source=str(path), worlds=2, iterations=2, seed=2, checkpoint_every=1,
+                         schedule=TransferSchedule("e2e", start_widen_iters=4), ppo=PPO_TINY,
+                         fencing=FencingConfig(start_distance_range=2.0))
+    seen = []
+    transfer(cfg, tmp_path / "run", on_iteration=lambda i, m: seen.append(m["start_distance_range"]))
+    transfer(dataclasses.replace(cfg, iterations=5), tmp_path / "run", resume=True,
+             on_iteration=lambda i, m: seen.append(m["start_distance_range"]))
+    assert seen == [2.0, 1.5, 1.0, 0.5, 0.0]

@@ -281,6 +281,8 @@ class CompetitionEnv:
         self._reset_qd = wp.zeros((E, lay.dofs_per_world), dtype=f)
         self._row_mask = wp.zeros(R, dtype=wp.bool)
         self._rng_counter = wp.zeros(1, dtype=i)
+        # half of the start-distance range now (a device value: captured steps read it as it changes)
+        self._half_start_range = wp.array([0.5 * self.cfg.start_distance_range], dtype=f)
         self._clip = wp.zeros(R, dtype=i)
         self._time = wp.zeros(R, dtype=f)
 
@@ -404,13 +406,20 @@ class CompetitionEnv:
                                      qd_out=self._base_qd)
         wp.launch(K.place_start_states, dim=(self.num_envs, 2),
                   inputs=[mask, self._base_q, self._base_qd, self.seed, self._rng_counter, 0.5 * c.start_distance,
-                          0.5 * c.start_distance_range, c.start_pair_yaw, c.start_jitter_pos, c.start_jitter_yaw,
+                          self._half_start_range, c.start_pair_yaw, c.start_jitter_pos, c.start_jitter_yaw,
                           c.start_velocity_scale],
                   outputs=[self._reset_q, self._reset_qd])
         wp.launch(K.advance_counter, dim=1, inputs=[self._rng_counter])
         self.world.reset(mask, self._reset_q, self._reset_qd)
         wp.launch(K.restart_rows, dim=self.num_envs, inputs=[mask, self._steps, self._ep_stats, self._game,
                                                                 self._game_init])
+
+    def set_start_distance_range(self, metres: float) -> None:
+        """Restarts from now on draw their distance from [start_distance − metres, start_distance]
+        (a training schedule widening the starts to the official distance; no recapture needed)."""
+        if not 0.0 <= metres < self.cfg.start_distance:
+            raise WarpduelError(f"a start-distance range must be in [0, {self.cfg.start_distance}), got {metres}")
+        self._half_start_range.fill_(0.5 * float(metres))
 
     def steps_of(self, seconds: float) -> int:
         return int(round(seconds / self.dt))

@@ -28,6 +28,10 @@ class TransferSchedule:
     explore_std_final: float = 0.0  # 0 = off (the decoder's σ throughout, the paper); else the σ reached
     explore_anneal_start: int = 0  # the iteration the annealing starts at
     explore_anneal_iters: int = 500  # iterations from the decoder's σ to explore_std_final
+    # > 0: the sport's start_distance_range shrinks linearly to 0 over this many iterations from
+    # start_widen_from, so training starts widen to the official distance (docs/training.md#start-widening)
+    start_widen_iters: int = 0
+    start_widen_from: int = 0
 
     def validate(self) -> None:
         if self.mode not in MODES:
@@ -46,6 +50,9 @@ class TransferSchedule:
         if self.explore_anneal_start < 0 or self.explore_anneal_iters < 1:
             raise WarpduelError("schedule.explore_anneal_start must be ≥ 0 and schedule.explore_anneal_iters ≥ 1, "
                                 f"got {self.explore_anneal_start} and {self.explore_anneal_iters}")
+        if self.start_widen_iters < 0 or self.start_widen_from < 0:
+            raise WarpduelError("schedule.start_widen_iters and schedule.start_widen_from must be ≥ 0, got "
+                                f"{self.start_widen_iters} and {self.start_widen_from}")
         if self.mode != "alternating" and (self.enc_only_iters, self.alternate_every) != (300, 50):
             raise WarpduelError(f"--enc-only-iters/--alternate-every only apply to --schedule alternating, "
                                 f"not {self.mode!r}", hint="drop them or use --schedule alternating")
@@ -62,6 +69,14 @@ class TransferSchedule:
     def unfreezes_at(self, iteration: int) -> bool:
         """Whether ``iteration`` begins an e2e phase after an Enc-only one."""
         return iteration > 0 and self.phase(iteration) == "e2e" and self.phase(iteration - 1) == "enc-only"
+
+    def start_range(self, iteration: int, configured: float) -> float:
+        """The start-distance range of ``iteration``: ``configured`` (the sport's) until the widening
+        starts, then linearly to 0 (every start at the official distance) over ``start_widen_iters``."""
+        if self.start_widen_iters == 0:
+            return configured
+        done = min(1.0, max(0.0, (iteration - self.start_widen_from) / self.start_widen_iters))
+        return configured * (1.0 - done)
 
     def explore_std(self, iteration: int, start_std: float) -> float:
         """The exploration σ of ``iteration``: ``start_std`` (the decoder's) until the annealing starts,

@@ -131,6 +131,8 @@ class SelfPlayTrainer:
 
     def train_iteration(self) -> dict[str, float]:
         lap = phase_timer(self.env.device).__enter__()
+        if self.schedule.start_widen_iters:  # a function of the iteration: a resumed run continues it exactly
+            self.env.set_start_distance_range(self.schedule.start_range(self.iteration, self.env.cfg.start_distance_range))
         if self.overlapped:  # last iteration's samples learnt beside this rollout (warpduel/learn/overlap.py)
             phases = [None] * len(self.learners)  # None: no update beside this rollout
             for i, learner in enumerate(self.learners):
@@ -187,6 +189,8 @@ class SelfPlayTrainer:
         metrics.update(lap.times)
         self.iteration += 1
         metrics["iteration"] = float(self.iteration)
+        if self.schedule.start_widen_iters:
+            metrics["start_distance_range"] = self.schedule.start_range(self.iteration - 1, self.env.cfg.start_distance_range)
         if self.pool is not None:
             metrics["pool_snapshots"] = float(len(self.pool.snapshots[0]))
             # does each learner beat its opponent's past selves? (rates of the episodes that ended)
