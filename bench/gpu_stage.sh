@@ -42,7 +42,8 @@ train() {  # KIND SPORT NAME MINUTES ARGS... : start or resume
   local kind=$1 sport=$2 name=$3 minutes=$4; shift 4
   [ ! -f "$R/$name/config.toml" ] && [ -f "campaign/gpu/$name/config.toml" ] && cp -r "campaign/gpu/$name" "$R/$name"
   # a resumed run keeps its saved settings (sport, worlds, recipe): only a fresh one gets the arguments
-  local args=(--sport "$sport" "$@" ${EXTRA:-}); [ -f "$R/$name/config.toml" ] && args=(--resume)
+  # (RESUME_EXTRA: changes a resume may make, e.g. "--worlds 4096 --set ppo.steps_per_env=12" for a CPU store)
+  local args=(--sport "$sport" "$@" ${EXTRA:-}); [ -f "$R/$name/config.toml" ] && args=(--resume ${RESUME_EXTRA:-})
   local kill_s=$(( ${minutes%.*} * 60 + 150 ))
   if [ -n "${CALL_S:-}" ]; then  # what is left of the device call, less packing and bringing back the store
     local left=$(( CALL_S - SECONDS - ${PACK_S:-60} ))

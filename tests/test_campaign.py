@@ -187,3 +187,15 @@ def test_pack_refuses_a_folder_of_other_files(run, tmp_path):
     with pytest.raises(WarpduelError, match="not a store's"):
         pack(run, other)
     assert sorted(p.name for p in other.iterdir()) == ["holiday.jpg"]
+
+
+def test_a_pretrain_store_continues_at_another_number_of_worlds(run, clip_file, tmp_path):  # noqa: F811
+    """A CPU lineage's store (64 worlds) continues on a GPU at 4096: a compact store has no env
+    state to keep its size; a full run's resume keeps its worlds."""
+    store = tmp_path / "store"
+    pack(run, store)
+    fewer = {"_fixed": {"--worlds": ("worlds", 3)}}
+    result = pretrain(_cfg(clip_file, 4), store, resume=True, resume_changes=fewer)
+    assert result.iterations == 4 and "worlds = 3" in (store / "config.toml").read_text()
+    with pytest.raises(WarpduelError, match="--worlds was 4"):
+        pretrain(_cfg(clip_file, 5), run, resume=True, resume_changes=fewer)

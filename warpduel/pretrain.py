@@ -147,7 +147,12 @@ def pretrain(cfg: PretrainConfig, run_dir: str | Path, *, device: str = "cpu", r
     from warpduel.learn.ppo import Trainer
     from warpduel.learn.runner import Runner, resumed_config
 
-    cfg = resumed_config(cfg, run_dir, resume, config_from_toml, resume_changes, apply_overrides).resolved()
+    from warpduel.learn.checkpoint import is_compact
+
+    # a compact store keeps no env state: it may continue at another number of worlds (a CPU store on a GPU)
+    also = ("worlds",) if resume and is_compact(Path(run_dir) / "checkpoints" / "latest.pt") else ()
+    cfg = resumed_config(cfg, run_dir, resume, config_from_toml, resume_changes, apply_overrides,
+                         also=also).resolved()
     if not resume:
         cfg = with_absolute_motion(cfg)
     with Runner(cfg, run_dir, device=device, resume=resume, resume_changes=resume_changes) as runner:
