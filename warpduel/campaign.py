@@ -16,7 +16,7 @@ from pathlib import Path
 
 from warpduel.errors import WarpduelError
 from warpduel.learn.checkpoint import atomic_torch_save, read_checkpoint
-from warpduel.learn.rundir import KEPT_PLAYERS
+from warpduel.learn.rundir import BEST_PLAYERS, KEPT_PLAYERS
 
 RUN_FILES = ("config.toml", "metrics.jsonl", "warm_start.jsonl", "track.json", "decoder_source.pt")
 
@@ -93,6 +93,31 @@ def _write_store(src: Path, out: Path, payload: dict, half: bool) -> dict[str, i
         written[name] = (out / name).stat().st_size
     atomic_torch_save(payload, out / "checkpoints" / "latest.pt")
     written["checkpoints/latest.pt"] = (out / "checkpoints" / "latest.pt").stat().st_size
+    written.update(_write_best(src, out, half))
+    return written
+
+
+def _write_best(src: Path, out: Path, half: bool) -> dict[str, int]:
+    """The players of the run's best evaluation (transfer's eval.keep_best) and best.json: the
+    store keeps them (two float16 players, ~2-3 MB each, as shipped ones are) because they are
+    what a run is judged by, and best.json's score is what a resumed store must beat."""
+    from warpduel.atomic import atomic_output
+
+    kept, dest = src / "checkpoints" / BEST_PLAYERS, out / "checkpoints" / BEST_PLAYERS
+    shutil.rmtree(dest, ignore_errors=True)  # a store packed over keeps no best of another run
+    if not (kept / "best.json").is_file():
+        return {}
+    dest.mkdir(parents=True)
+    written = {}
+    for f in sorted(kept.glob("player_*.pt")) + [kept / "best.json"]:
+        if f.suffix == ".pt" and half:
+            from warpduel.ship import compact_checkpoint
+
+            compact_checkpoint(f, dest / f.name)
+        else:
+            with atomic_output(dest / f.name) as tmp:
+                shutil.copyfile(f, tmp)
+        written[f"checkpoints/{BEST_PLAYERS}/{f.name}"] = (dest / f.name).stat().st_size
     return written
 
 

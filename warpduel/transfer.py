@@ -15,6 +15,7 @@ from warpduel.atomic import atomic_output
 from warpduel.config import SimConfig, check_seed, read_toml, replace_from_mapping, sport_config
 from warpduel.envs.competition_config import BoxingConfig, FencingConfig
 from warpduel.errors import WarpduelError
+from warpduel.learn.bout_eval import EvalConfig, load_anchors
 from warpduel.learn.checkpoint import is_compact, read_checkpoint
 from warpduel.learn.config import PPOConfig, upgrade_run_settings
 from warpduel.learn.pool import PoolConfig
@@ -41,6 +42,9 @@ class TransferConfig:
     sim: SimConfig = field(default_factory=SimConfig)
     ppo: PPOConfig = field(default_factory=PPOConfig)
     pool: PoolConfig = field(default_factory=PoolConfig)  # past opponents (off by default)
+    # bouts every eval.every iterations into the metrics, the best players kept (off by default;
+    # docs/training.md#bouts-inside-training); a run saved before it has none and reads as off
+    eval: EvalConfig = field(default_factory=EvalConfig)
     # the training env's rules and shaping, per sport ([boxing] / [fencing] in TOML, --set
     # fencing.start_distance_range=2.5); only the section of --sport is used
     boxing: BoxingConfig = field(default_factory=BoxingConfig)
@@ -68,6 +72,7 @@ class TransferConfig:
                                      f"{self.checkpoint_every * 2}")
         self.schedule.validate()
         self.pool.validate()
+        self.eval.validate()
         if self.pool.enabled:
             if self.shared_policy:
                 raise WarpduelError("the opponent pool needs one policy per player",
@@ -154,6 +159,8 @@ def transfer(cfg: TransferConfig, run_dir: str | Path, *, device: str = "cpu", r
     if resume and not (Path(run_dir) / STARTING_DECODER).is_file():  # a run from before runs kept theirs
         check_legacy_settings(decoder_path, decoder, Path(run_dir))
     cfg = physics_of_decoder(cfg, decoder_path, decoder, resume)
+    # read and checked before any world is built: a bad anchor fails now, not at the first evaluation
+    anchors = load_anchors(cfg.eval, cfg.sport, decoder_path, cfg.sim.dynamics()) if cfg.eval.enabled else None
     with Runner(cfg, run_dir, device=device, resume=resume, resume_changes=resume_changes) as runner:
         env = make_competition_env(cfg.sport, num_envs=cfg.worlds, device=runner.device, seed=runner.seed,
                                    sim=cfg.sim, config=cfg.rules())
@@ -163,6 +170,12 @@ def transfer(cfg: TransferConfig, run_dir: str | Path, *, device: str = "cpu", r
                                         decoder, env.device) for _ in range(n_policies)]
         trainer = SelfPlayTrainer(env, policies, cfg.ppo, cfg.schedule, seed=cfg.seed, comm=runner.comm,
                                   pool=cfg.pool)
+        evaluate = None
+        if anchors is not None and runner.is_main:  # DD-PPO: every rank trains the same players
+            from warpduel.learn.bout_eval import BoutEvaluator
+
+            evaluate = BoutEvaluator(cfg.eval, cfg.sport, trainer.names(), policies, anchors, sim=cfg.sim,
+                                     device=runner.device, obs_dim=env.obs_dim, checkpoints=runner.checkpoints)
 
         def save_players() -> None:
             keep = cfg.keep_players_every and trainer.iteration % cfg.keep_players_every == 0
@@ -176,7 +189,7 @@ def transfer(cfg: TransferConfig, run_dir: str | Path, *, device: str = "cpu", r
                         shutil.copyfile(path, tmp)
 
         metrics = runner.train(trainer, save_extra=save_players, extra_metrics=lambda m: m.update(env.consume_stats()),
-                               on_iteration=on_iteration, time_limit_s=time_limit_s)
+                               on_iteration=on_iteration, time_limit_s=time_limit_s, evaluate=evaluate)
     return TransferResult(runner.run_path, trainer.iteration, metrics)
 
 

@@ -41,13 +41,16 @@ def run_iterations(trainer, *, total: int, samples_per_iter: int, checkpoint_eve
                    save_latest: Callable[[], None], save_extra: Callable[[], None],
                    extra_metrics: Callable[[dict], None], log: Callable[[int, dict], None] | None,
                    on_iteration: Callable[[int, dict], None] | None, time_limit_s: float | None = None,
-                   time_offset_s: float = 0.0, samples_offset: float = 0.0) -> dict:
+                   time_offset_s: float = 0.0, samples_offset: float = 0.0,
+                   evaluate: Callable[[int, dict], None] | None = None) -> dict:
     """Train until ``trainer.iteration == total`` or, with ``time_limit_s``, until the first
     iteration that ends past that many seconds (then checkpoint, so ``--resume`` chains runs that
     each fit a fixed time slot); returns the last iteration's metrics.
 
     ``save_latest`` runs on every rank (each keeps its own exploration state); ``save_extra``,
-    ``log`` and ``on_iteration`` are given only on rank 0 (pass no-ops / None elsewhere)."""
+    ``log``, ``on_iteration`` and ``evaluate`` are given only on rank 0 (pass no-ops / None
+    elsewhere). ``evaluate(iteration, metrics)`` may add to the row before it is logged; it runs
+    after the checkpoint, so it sees the players that checkpoint saved."""
     from warpduel.learn.signals import deferred_stop
 
     metrics: dict = {}
@@ -76,6 +79,8 @@ def run_iterations(trainer, *, total: int, samples_per_iter: int, checkpoint_eve
                     save_latest()
                     save_extra()
                     whole = True
+                if evaluate is not None:
+                    evaluate(trainer.iteration, metrics)
                 if log is not None:
                     log(trainer.iteration, metrics)
                 if on_iteration is not None:

@@ -22,6 +22,8 @@ from warpduel.errors import WarpduelError
 
 # checkpoints/KEPT_PLAYERS/ITERATION/player_SEAT.pt: past players a transfer keeps (keep_players_every)
 KEPT_PLAYERS = "players"
+# checkpoints/BEST_PLAYERS/: the players of a transfer's best evaluation (warpduel.learn.bout_eval)
+BEST_PLAYERS = "best"
 
 
 def config_to_dict(cfg: Any) -> Any:
@@ -88,7 +90,10 @@ class RunDir:
         if ".lock" not in names:
             return False
         ckpts = path / "checkpoints"
-        return not (ckpts.is_dir() and any(ckpts.iterdir())) and not _has_rows(path / "metrics.jsonl")
+        # an evaluation's best players (transfer's eval.keep_best) can come before the first
+        # checkpoint: without one the run cannot resume, so they do not make it a started run
+        saved = ckpts.is_dir() and any(p.name != BEST_PLAYERS for p in ckpts.iterdir())
+        return not saved and not _has_rows(path / "metrics.jsonl")
 
     def write_config(self, cfg: Any) -> Path:
         from warpduel.atomic import atomic_output

@@ -35,7 +35,8 @@ from warpduel.learn.rundir import RunDir, config_to_dict
 # What a resumed run may change: how it learns from here on, not what it simulates or the shape
 # of what it saved (worlds, sport, policy, physics, seed stay as saved). The transfer schedule only
 # says which iterations train the decoder: a campaign may, e.g., freeze a drifting decoder from here.
-RESUMABLE_CHANGES = ("ppo", "checkpoint_every", "keep_players_every", "boxing", "fencing", "schedule")
+# The in-training evaluation only plays bouts beside the training (transfer's [eval]).
+RESUMABLE_CHANGES = ("ppo", "checkpoint_every", "keep_players_every", "boxing", "fencing", "schedule", "eval")
 # Fields of the other sections that do not change what is simulated: how many cores step it.
 RESUMABLE_FIELDS = {"sim": ("cpu_threads",)}
 
@@ -147,9 +148,10 @@ class Runner:
     def train(self, trainer, *, save_extra: Callable[[], None] = lambda: None,
               extra_metrics: Callable[[dict], None] = lambda m: None,
               on_iteration: Callable[[int, dict], None] | None = None,
-              time_limit_s: float | None = None) -> dict:
+              time_limit_s: float | None = None, evaluate: Callable[[int, dict], None] | None = None) -> dict:
         """Resume ``trainer`` (or write the config), then iterate to ``cfg.iterations``; returns the
-        last iteration's metrics. ``save_extra`` runs on rank 0 with every checkpoint."""
+        last iteration's metrics. ``save_extra`` runs on rank 0 with every checkpoint, and
+        ``evaluate(iteration, metrics)`` on rank 0 after every iteration (see run_iterations)."""
         latest = latest_checkpoint(self.checkpoints, self.ctx.rank, self.ctx.world_size)
         time_offset_s, samples_done = start_or_resume(trainer, self.run, latest, self.resume, self.cfg)
         if self._new_lr:
@@ -162,7 +164,7 @@ class Runner:
             save_extra=save_extra if self.is_main else (lambda: None), extra_metrics=extra_metrics,
             log=self.run.log if self.run is not None else None,
             on_iteration=on_iteration if self.is_main else None,
-            time_limit_s=time_limit_s, time_offset_s=time_offset_s, samples_offset=samples_done)
+            evaluate=evaluate if self.is_main else None, time_limit_s=time_limit_s, time_offset_s=time_offset_s, samples_offset=samples_done)
 
     def __enter__(self) -> Runner:
         return self
