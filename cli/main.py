@@ -305,9 +305,10 @@ def transfer(
                                   "(pool.fraction); 0 = off."),
     seed: int = typer.Option(0, min=0, max=2**31 - 1, help="Seed for worlds, policies and PPO."),
     config: Optional[Path] = typer.Option(None, help="TOML file with overrides (\\[sim], \\[ppo], \\[schedule], "
-                                          "\\[pool], \\[boxing] or \\[fencing] rules)."),
+                                          "\\[pool], \\[eval], \\[boxing] or \\[fencing] rules)."),
     time_limit: Optional[float] = typer.Option(None, "--time-limit", help=_TIME_LIMIT_HELP),
-    set_: list[str] = typer.Option([], "--set", help="Override one setting, e.g. --set ppo.lr=1e-4."),
+    set_: list[str] = typer.Option([], "--set", help="Override one setting, e.g. --set ppo.lr=1e-4; --set "
+                                   "eval.every=50 plays bouts every 50 iterations into the metrics."),
 ) -> None:
     """Stage 2: reuse the imitation motor decoder; train a task encoder per player by self-play."""
     from warpduel.config import parse_overrides, replace_from_mapping

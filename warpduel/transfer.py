@@ -42,8 +42,9 @@ class TransferConfig:
     sim: SimConfig = field(default_factory=SimConfig)
     ppo: PPOConfig = field(default_factory=PPOConfig)
     pool: PoolConfig = field(default_factory=PoolConfig)  # past opponents (off by default)
-    # bouts every eval.every iterations into the metrics, the best players kept (off by default;
-    # docs/training.md#bouts-inside-training); a run saved before it has none and reads as off
+    # bouts every eval.every iterations into the metrics, the best players kept (off by default,
+    # docs/training.md#bouts-inside-training-not-in-the-paper); an older run's config.toml has no
+    # [eval] and reads as off
     eval: EvalConfig = field(default_factory=EvalConfig)
     # the training env's rules and shaping, per sport ([boxing] / [fencing] in TOML, --set
     # fencing.start_distance_range=2.5); only the section of --sport is used

@@ -93,11 +93,13 @@ class EvalConfig:
 
 
 def score(sport: str, stats: dict) -> float:
-    """``eval/score``, what a run maximises, from the red-vs-blue statistics (docs/training.md#bouts-inside-training).
-    Boxing: the share of bouts in which a punch landed, less the share with a fall (the boxers'
-    failure: from the official 2 m they rarely land one and fall in 4 bouts of 10). Fencing (and a
-    sport scored by touches): the share decided, less falls and exits of the piste, which also
-    decide bouts — what is left is, near enough, the share decided by a touch."""
+    """``eval/score``, what a run maximises, from the red-vs-blue statistics
+    (docs/training.md#bouts-inside-training-not-in-the-paper). Boxing: the share of bouts in which
+    a punch landed, less the share with a fall (the boxers' failure: from the official 2 m they
+    rarely land one and fall in 4 bouts of 10; a fall decides a bout too, so the decisive share
+    would reward falling). Fencing (and a sport scored by touches): the share decided, less falls
+    and exits of the piste, which also decide bouts — what is left is, near enough, the share
+    decided by a touch."""
     from warpduel import sports
 
     if sports.get(sport).scored_by == "damage":
@@ -239,8 +241,9 @@ class BoutEvaluator:
         run = self.play()
         out: dict[str, float] = {}
         stats = {}
+        n = self.cfg.bouts
         for k, (label, _, _) in enumerate(self.pairings):
-            rows = [{"sport": self.sport, **b.as_dict()} for b in run.bouts[k * self.cfg.bouts:(k + 1) * self.cfg.bouts]]
+            rows = [{"sport": self.sport, **b.as_dict()} for b in run.bouts[k * n:(k + 1) * n]]
             stats[label] = s = summarize(rows)
             out.update({f"eval/{label}/{key}": float(s[key]) for key in PAIRING_STATS if s.get(key) is not None})
         own = stats[self.pairings[0][0]]
