@@ -69,7 +69,7 @@ def test_eval_rows_and_the_training_it_leaves_alone(tmp_path):
     assert best["iteration"] == 2 and best["score"] == got["eval/score"]
 
 
-def _evaluator(tmp_path, cfg: EvalConfig = EVAL, sport: str = "boxing"):
+def _evaluator(tmp_path, cfg: EvalConfig = EVAL, sport: str = "boxing", shared: bool = False):
     """A BoutEvaluator of two fresh players on a tiny decoder, without a training env."""
     from warpduel.config import SimConfig, dynamics_of, with_dynamics
     from warpduel.players import build_player_policy, read_decoder
@@ -79,11 +79,12 @@ def _evaluator(tmp_path, cfg: EvalConfig = EVAL, sport: str = "boxing"):
     dec = read_decoder(path)
     entry = get(sport)
     policies = [build_player_policy(sport, entry.obs_dim, dec["decoder"]["body_dim"], entry.action_dim, path, dec,
-                                    "cpu") for _ in range(2)]
+                                    "cpu") for _ in range(1 if shared else 2)]
     sim = with_dynamics(SimConfig(), dynamics_of(dec.get("meta")))
     anchors = load_anchors(cfg, sport, path, sim.dynamics())
-    return BoutEvaluator(cfg, sport, ("red", "blue"), policies, anchors, sim=sim, device="cpu",
-                         obs_dim=entry.obs_dim, checkpoints=tmp_path / "checkpoints"), policies
+    names = ("shared",) if shared else ("red", "blue")
+    return BoutEvaluator(cfg, sport, names, policies, anchors, sim=sim, device="cpu", obs_dim=entry.obs_dim,
+                         checkpoints=tmp_path / "checkpoints"), policies
 
 
 def test_best_players_are_replaced_only_by_a_better_score(tmp_path, monkeypatch):
@@ -116,6 +117,18 @@ def test_best_players_are_replaced_only_by_a_better_score(tmp_path, monkeypatch)
     assert all(torch.equal(red[k], v) for k, v in policies[0].state_dict().items())
     assert info["stats"]["eval/score"] == 0.75 and info["settings"]["bouts"] == 2
     assert sorted(p.name for p in best.iterdir()) == ["best.json", "player_blue.pt", "player_red.pt"]
+
+
+def test_a_shared_fencer_is_scored_by_its_touches(tmp_path):
+    """Fencing has no damage share and counts exits of the piste; a shared policy meets itself
+    (a bout that says nothing of its Elo) and the anchor from the red seat."""
+    ev, _ = _evaluator(tmp_path, sport="fencing", shared=True)
+    assert [label for label, _, _ in ev.pairings] == ["shared_vs_shared", "shared_vs_random"]
+    m = ev.evaluate(1)
+    assert "eval/shared_vs_shared/damage_share" not in m and "eval/shared_vs_random/out_share" in m
+    own = {k.split("/")[-1]: v for k, v in m.items() if k.startswith("eval/shared_vs_shared/")}
+    assert m["eval/score"] == pytest.approx(own["decisive_share"] - own["fall_share"] - own["out_share"])
+    assert m["eval/elo/random"] == pytest.approx(1500.0) and "eval/elo/shared" in m
 
 
 def test_best_survives_resume_of_an_older_run_and_of_its_store(tmp_path, monkeypatch):
