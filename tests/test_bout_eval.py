@@ -157,6 +157,10 @@ def test_best_survives_resume_of_an_older_run_and_of_its_store(tmp_path, monkeyp
     assert result.last_metrics["eval/score"] == 0.25 and result.last_metrics["eval/best_score"] == 0.5
     assert [bool(_eval_keys(r)) for r in _rows(run)] == [False, True, True]
 
+    from warpduel.player_specs import expand
+
+    names = [n for _, n in expand([str(run / "checkpoints" / "best"), str(run / "checkpoints")])]
+    assert names == ["blue@best", "red@best", "blue@latest", "red@latest"]  # `warpduel eval` best vs latest
     pack(run, tmp_path / "store")
     kept = tmp_path / "store" / "checkpoints" / "best"
     assert sorted(p.name for p in kept.iterdir()) == ["best.json", "player_blue.pt", "player_red.pt"]

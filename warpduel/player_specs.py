@@ -8,7 +8,8 @@ These folders may be passed whole instead of one file at a time:
 * a run directory: every kept iteration, and its latest players unless they are the last kept ones
   (a run stopped by its time limit rarely stops on a kept iteration);
 * its ``checkpoints/players`` folder: every kept iteration;
-* one iteration's folder (``checkpoints/players/1320``) or ``checkpoints/`` (the latest players).
+* one iteration's folder (``checkpoints/players/1320``), ``checkpoints/`` (the latest players) or
+  ``checkpoints/best`` (the players of the best in-training evaluation, ``SEAT@best``).
 
 Each player found in a folder is named ``SEAT@ITERATION`` (``red@1320``; ``red@latest`` for a
 run's latest), prefixed with as much of its run's path as tells the runs apart when folders of
@@ -23,7 +24,7 @@ from pathlib import Path
 
 from warpduel.errors import WarpduelError
 from warpduel.learn.checkpoint import is_compact
-from warpduel.learn.rundir import KEPT_PLAYERS
+from warpduel.learn.rundir import BEST_PLAYERS, KEPT_PLAYERS
 
 PLAYER_GLOB = "player_*.pt"
 LATEST = "latest"
@@ -67,7 +68,7 @@ def _run_root(folder: Path) -> Path:
     parts = folder.parts
     if folder.name.isdigit() and parts[-3:-1] == ("checkpoints", KEPT_PLAYERS):
         return folder.parents[2]
-    if parts[-2:] == ("checkpoints", KEPT_PLAYERS):
+    if parts[-2:] in (("checkpoints", KEPT_PLAYERS), ("checkpoints", BEST_PLAYERS)):
         return folder.parents[1]
     if folder.name == "checkpoints" and not (folder / "checkpoints").is_dir():
         return folder.parent

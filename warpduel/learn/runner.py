@@ -164,7 +164,8 @@ class Runner:
             save_extra=save_extra if self.is_main else (lambda: None), extra_metrics=extra_metrics,
             log=self.run.log if self.run is not None else None,
             on_iteration=on_iteration if self.is_main else None,
-            evaluate=evaluate if self.is_main else None, time_limit_s=time_limit_s, time_offset_s=time_offset_s, samples_offset=samples_done)
+            evaluate=evaluate if self.is_main else None,
+            time_limit_s=time_limit_s, time_offset_s=time_offset_s, samples_offset=samples_done)
 
     def __enter__(self) -> Runner:
         return self
