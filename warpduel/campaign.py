@@ -16,7 +16,7 @@ from pathlib import Path
 
 from warpduel.errors import WarpduelError
 from warpduel.learn.checkpoint import atomic_torch_save, read_checkpoint
-from warpduel.learn.rundir import KEPT_PLAYERS
+from warpduel.learn.rundir import BEST_PLAYERS, KEPT_PLAYERS
 
 RUN_FILES = ("config.toml", "metrics.jsonl", "warm_start.jsonl", "track.json", "decoder_source.pt")
 
@@ -105,11 +105,16 @@ def _write_store(src: Path, out: Path, payload: dict, half: bool) -> dict[str, i
             written[name] = (staging / name).stat().st_size
         atomic_torch_save(payload, staging / "checkpoints" / "latest.pt")
         written["checkpoints/latest.pt"] = (staging / "checkpoints" / "latest.pt").stat().st_size
+        written.update(_write_best(src, staging, half))
     except (OSError, WarpduelError) as e:
         shutil.rmtree(staging, ignore_errors=True)
         why = e.message if isinstance(e, WarpduelError) else (e.strerror or str(e))
         raise WarpduelError(f"{out}: cannot write the store ({why}); the store there is unchanged",
                             hint="free some disk space and pack again") from None
+    # a store packed over keeps no best players of another run
+    shutil.rmtree(out / "checkpoints" / BEST_PLAYERS, ignore_errors=True)
+    if (staging / "checkpoints" / BEST_PLAYERS).is_dir():
+        (out / "checkpoints" / BEST_PLAYERS).mkdir()
     for name in written:  # renames within one folder: atomic, and they need no space
         (staging / name).replace(out / name)
     for name in RUN_FILES:
@@ -121,6 +126,30 @@ def _write_store(src: Path, out: Path, payload: dict, half: bool) -> dict[str, i
     # past players a run resumed in DEST kept (transfer's keep_players_every): not part of a store
     shutil.rmtree(out / "checkpoints" / KEPT_PLAYERS, ignore_errors=True)
     shutil.rmtree(staging, ignore_errors=True)
+    return written
+
+
+def _write_best(src: Path, out: Path, half: bool) -> dict[str, int]:
+    """The players of the run's best evaluation (transfer's eval.keep_best) and best.json: the
+    store keeps them (two float16 players, ~2-3 MB each, as shipped ones are) because they are
+    what a run is judged by, and best.json's score is what a resumed store must beat."""
+    from warpduel.atomic import atomic_output
+
+    kept, dest = src / "checkpoints" / BEST_PLAYERS, out / "checkpoints" / BEST_PLAYERS
+    shutil.rmtree(dest, ignore_errors=True)  # a store packed over keeps no best of another run
+    if not (kept / "best.json").is_file():
+        return {}
+    dest.mkdir(parents=True)
+    written = {}
+    for f in sorted(kept.glob("player_*.pt")) + [kept / "best.json"]:
+        if f.suffix == ".pt" and half:
+            from warpduel.ship import compact_checkpoint
+
+            compact_checkpoint(f, dest / f.name)
+        else:
+            with atomic_output(dest / f.name) as tmp:
+                shutil.copyfile(f, tmp)
+        written[f"checkpoints/{BEST_PLAYERS}/{f.name}"] = (dest / f.name).stat().st_size
     return written
 
 
