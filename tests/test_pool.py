@@ -298,7 +298,16 @@ def test_a_gated_pool_keeps_its_opponent_until_the_learner_beats_it(tmp_path):
     assert pool.gate_scores().tolist() == pytest.approx([0.5, 0.5])  # blue's score restarted against the new red
     pool.load_state_dict(saved)
     assert pool.beaten(0) and [len(p) for p in pool.players] == [1, 1]
-    metrics = pool.take_results()
-    assert metrics["blue/vs_pool_gate_score"] == pytest.approx(0.9)
+    assert pool.gate_metrics()["blue/vs_pool_gate_score"] == pytest.approx(0.9)
     with pytest.raises(WarpduelError, match="join_score must be in"):
         PoolConfig(size=2, join_score=1.0).validate()
+
+
+
+def test_a_gated_run_reports_its_gate_scores(tmp_path):
+    path, _ = _decoder(tmp_path, "fencing")
+    cfg = TransferConfig(sport="fencing", source=str(path), worlds=4, iterations=1, seed=2, checkpoint_every=1,
+                         schedule=TransferSchedule("e2e"), ppo=PPO_TINY,
+                         pool=dataclasses.replace(POOL, fraction=1.0, join_score=0.6))
+    result = transfer(cfg, tmp_path / "run")
+    assert 0.0 <= result.last_metrics["red/vs_pool_gate_score"] <= 1.0

@@ -215,11 +215,12 @@ class OpponentPool:
     def take_results(self) -> dict[str, float]:
         """Sums since the last call, per learner: episodes against a snapshot, wins, losses."""
         r, self._results = self._results.cpu(), torch.zeros_like(self._results)
-        out = {f"{side}/vs_pool_{k}": float(r[i, j]) for i, side in enumerate(("red", "blue"))
-               for j, k in enumerate(("episodes", "wins", "losses"))}
-        if self.cfg.join_score > 0.0:
-            out.update({f"{side}/vs_pool_gate_score": float(g) for side, g in zip(("red", "blue"), self.gate_scores())})
-        return out
+        return {f"{side}/vs_pool_{k}": float(r[i, j]) for i, side in enumerate(("red", "blue"))
+                for j, k in enumerate(("episodes", "wins", "losses"))}
+
+    def gate_metrics(self) -> dict[str, float]:
+        """join_score's gate: each learner's score against its opponent's pool (this rank's bouts)."""
+        return {f"{side}/vs_pool_gate_score": float(g) for side, g in zip(("red", "blue"), self.gate_scores())}
 
     # checkpoints --------------------------------------------------------------------------------
     def state_dict(self) -> dict[str, Any]:

@@ -202,6 +202,8 @@ class SelfPlayTrainer:
                 metrics[f"{side}/vs_pool_loss_rate"] = sums[f"{side}/vs_pool_losses"] / n
             if self.pool.cfg.priority == "pfsp":
                 metrics.update(self.pool.hardest_scores())
+            if self.pool.cfg.join_score > 0.0:
+                metrics.update(self.pool.gate_metrics())
         return metrics
 
     # ------------------------------------------------------------------ checkpoints
