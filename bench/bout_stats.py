@@ -9,8 +9,11 @@ from __future__ import annotations
 
 import json
 import sys
+from pathlib import Path
 
-from warpduel.bout_stats import summarize
+# run from a checkout with any python3 (the numbers need no simulator): the package beside this folder
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from warpduel.bout_stats import summarize  # noqa: E402
 
 __all__ = ["summarize"]
 
