@@ -9,6 +9,7 @@ import inspect
 import json
 import statistics
 import time
+from pathlib import Path
 
 import pytest
 
@@ -118,10 +119,15 @@ def test_bench_train_prints_samples_raw_rate_and_ratio_per_stage(cli, monkeypatc
         assert metrics[-1]["samples"] == cfg.iterations * cfg.worlds * players * cfg.ppo.steps_per_env
         # samples/s is the timed iterations' median, the warm-up (compiles) left out
         assert r["samples_per_s"] == pytest.approx(statistics.median(m["samples_per_s"] for m in metrics[1:]))
-    # each stage's raw step at the physics it trained under: the shipped boxing decoder's (480 Hz,
-    # files without a record) for the transfer, the default for the pretraining
+    # each stage's raw step at the physics it trained under: the shipped boxing decoder's for the
+    # transfer (what it recorded; 480 Hz for files without a record), the default for the pretraining
+    from warpduel.config import dynamics_of
+    from warpduel.players import read_decoder
+
+    shipped = dynamics_of(read_decoder(Path(__file__).parents[1] / "assets" / "policies" / "boxing_imitation.pt")
+                          .get("meta"))["physics_hz"]
     trained = [runs[r["stage"]][0].sim.physics_hz for r in rows]
-    assert raw_physics == trained == [r["physics_hz"] for r in rows] == [240, 480]
+    assert raw_physics == trained == [r["physics_hz"] for r in rows] == [240, shipped]
 
 
 def test_bench_train_rejects_zero_iterations(cli):
