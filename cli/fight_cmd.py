@@ -13,6 +13,7 @@ from rich.console import Console
 from rich.table import Table as RichTable
 
 from warpduel import sports
+from warpduel.config import check_worlds
 from warpduel.errors import WarpduelError
 
 console = Console()
@@ -90,8 +91,7 @@ def fight_command(
     check_sport(sport)
     duration = check_duration(duration, sport)
     competition_config(sport, duration, start_distance)  # a bad --start-distance fails here
-    if bouts < 1:
-        raise WarpduelError(f"--bouts must be at least 1, got {bouts}")
+    check_worlds(bouts, "--bouts (one world each)")
     if export is not None:
         check_export_path(export, suffixes=(".usd", ".usda", ".usdc", ".bvh", ".viser"))
         for written_too in _derived_export_paths(export):  # the files an export writes besides (or instead of) it
@@ -266,6 +266,7 @@ def eval_command(
         raise WarpduelError("eval needs at least one checkpoint")
     device = _device(device)
     pairs, pairing = round_robin_pairs(len(players), bouts)
+    check_worlds(len(pairs), f"--bouts {bouts} × {len(pairing)} pairings (one world each)")
     with _bout_progress(f"{len(pairs)} bouts", duration, enabled=not as_json) as on_step:
         run = run_bouts(sport, players, pairs, duration=duration, seed=seed, device=device, on_step=on_step,
                         mixed_physics=mixed_physics, start_distance=start_distance)

@@ -147,6 +147,16 @@ def test_the_installed_console_script_gives_a_usage_error_in_one_message(tmp_pat
     (["transfer", "--device", "cpu", "--from", "assets/policies/fencing_imitation.pt", "--sport", "fencing",
       "--set", "fencing.force_clip=0.5"], "at least min_touch_force"),
     (["pretrain", "--device", "cpu", "--config", "{tmp}/latin1.toml"], "not a text file"),
+    (["pretrain", "--device", "cpu", "--worlds", "1000000000"], "--worlds must be between 1 and 65,536"),
+    (["transfer", "--device", "cpu", "--from", "assets/policies/boxing_imitation.pt", "--worlds", "100000"],
+     "--worlds must be between 1 and 65,536"),
+    (["fight", "--device", "cpu", "--bouts", "100000000"], "--bouts (one world each) must be between"),
+    (["track", "assets/policies/fencing_imitation.pt", "--device", "cpu", "--seconds", "nan"],
+     "--seconds must be a number of seconds"),
+    (["track", "assets/policies/fencing_imitation.pt", "--device", "cpu", "--seconds", "1e12"],
+     "--seconds must be a number of seconds"),
+    (["track", "assets/policies/fencing_imitation.pt", "--device", "cpu", "--worlds", "100000000"],
+     "--worlds must be between"),
 ])
 def test_bad_numbers_types_and_files_of_settings_are_refused_before_the_work(args, says, tmp_path, cli):
     (tmp_path / "latin1.toml").write_bytes("# r\xe9glages\n".encode("latin-1"))

@@ -199,6 +199,25 @@ def _check_optional(f: dataclasses.Field, value: Any, what: str) -> None:
 
 
 SEED_MAX = 2**31 - 1
+# Worlds one process simulates: 8,192 two-player worlds fill an H200 (README's bench rows); far more
+# than this never fits in memory, and a typo (--bouts 100000000) would otherwise run until killed.
+MAX_WORLDS = 65_536
+MAX_SIMULATED_S = 3600.0  # one bout or tracking run: an hour of simulated time
+
+
+def check_worlds(n: int, what: str = "--worlds") -> int:
+    """Worlds for one process: at least 1, at most MAX_WORLDS, refused in one line otherwise."""
+    if not 1 <= int(n) <= MAX_WORLDS:
+        raise WarpduelError(f"{what} must be between 1 and {MAX_WORLDS:,} per process, got {n:,}",
+                            hint="more worlds than fit one GPU: run several processes (torchrun) instead")
+    return int(n)
+
+
+def check_seconds(seconds: float, what: str) -> float:
+    """Simulated seconds: finite, positive, at most MAX_SIMULATED_S."""
+    if not (math.isfinite(seconds) and 0 < seconds <= MAX_SIMULATED_S):
+        raise WarpduelError(f"{what} must be a number of seconds in (0, {MAX_SIMULATED_S:g}], got {seconds}")
+    return float(seconds)
 
 
 def check_seed(seed: int) -> int:

@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Callable
 
 
-from warpduel.config import SimConfig, check_seed, read_toml, replace_from_mapping, sport_config
+from warpduel.config import SimConfig, check_seed, check_worlds, read_toml, replace_from_mapping, sport_config
 from warpduel.envs.imitation import ImitationConfig, ImitationEnv
 from warpduel.envs.imitation_config import upgrade_saved_reward
 from warpduel.errors import WarpduelError
@@ -51,6 +51,7 @@ class PretrainConfig:
     def validate(self) -> None:
         sport_config(self.sport)
         check_seed(self.seed)
+        check_worlds(self.worlds)
         if self.worlds < 1 or self.iterations < 0 or self.checkpoint_every < 1:
             raise WarpduelError("worlds and checkpoint_every must be positive, iterations non-negative")
         self.sim.validate()

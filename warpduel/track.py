@@ -72,10 +72,10 @@ def evaluate_tracking(source: str | Path, *, worlds: int = 64, seconds: float = 
     from warpduel.envs.imitation import ImitationEnv
     from warpduel.pretrain import imitation_policy, load_motion
 
-    if worlds < 1:
-        raise WarpduelError(f"--worlds must be at least 1 (got {worlds})")
-    if seconds <= 0:
-        raise WarpduelError(f"--seconds must be positive (got {seconds})")
+    from warpduel.config import check_seconds, check_worlds
+
+    check_worlds(worlds)
+    check_seconds(seconds, "--seconds")
     cfg, policy_state, iteration = load_imitation_run(source)
     env = ImitationEnv(load_motion(cfg), cfg.sport, num_envs=worlds, device=device, seed=seed,
                        sim=cfg.sim, config=cfg.imitation)

@@ -12,7 +12,7 @@ from pathlib import Path
 from typing import Callable
 
 from warpduel.atomic import atomic_output
-from warpduel.config import SimConfig, check_seed, read_toml, replace_from_mapping, sport_config
+from warpduel.config import SimConfig, check_seed, check_worlds, read_toml, replace_from_mapping, sport_config
 from warpduel.envs.competition_config import BoxingConfig, FencingConfig
 from warpduel.errors import WarpduelError
 from warpduel.learn.bout_eval import EvalConfig, load_anchors
@@ -61,6 +61,7 @@ class TransferConfig:
     def validate(self) -> None:
         sport_config(self.sport)
         check_seed(self.seed)
+        check_worlds(self.worlds)
         if not self.source:
             raise WarpduelError("transfer needs the imitation policy to start from",
                                 hint="pass --from RUN_DIR (or its checkpoints/decoder.pt)")
