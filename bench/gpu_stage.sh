@@ -4,6 +4,7 @@
 #   bash bench/gpu_stage.sh first|second|third|pretrain-both      results → $OUT
 #   bash bench/gpu_stage.sh pre-pair | transfer-pair | solo-ratio | bouts     both sports side by side on one GPU
 #   SPORT=boxing TR_MIN=8 bash bench/gpu_stage.sh transfer-one                one sport's transfer alone
+#   bash bench/gpu_stage.sh transfer-new      both sports afresh from the 240 Hz decoders, with bouts inside training
 # The *-pair stages train boxing and fencing as two processes at once: a run of 4096 worlds leaves
 # the GPU partly idle between kernel launches, so two runs share it well (samples/s of each run is
 # then lower than alone; `solo-ratio` measures one run alone against `bench` in the same call).
@@ -101,6 +102,15 @@ case ${1:-} in
     train transfer boxing tr_boxing "${TR_MIN:-5}" --from "$(src pre_boxing)" --config $TR --pool-size 4 > "$OUT/tb.txt" &
     train transfer fencing tr_fencing "${TR_MIN:-5}" --from "$(src pre_fencing)" --config $TR --pool-size 4 \
       --set fencing.start_distance_range=2.0 > "$OUT/tf.txt" &
+    wait; cat "$OUT/tb.txt" "$OUT/tf.txt"; rm -f "$OUT/tb.txt" "$OUT/tf.txt" ;;
+  transfer-new)  # both sports afresh from the converged 240 Hz decoders (campaign/gpu/pre_*, 2026-12-24) as
+    # tr240_SPORT, judged by bouts inside training from the official distance; starts widen to it
+    export KEYS=red/reward_mean,blue/reward_mean,eval/score
+    EV="--set eval.every=${EVAL_EVERY:-20} --set eval.bouts=16 --set eval.duration_s=20"
+    train transfer boxing tr240_boxing "${TR_MIN:-5}" --from "$(src pre_boxing)" --config $TR --pool-size 4 $EV \
+      --set boxing.start_distance_range=0.75 --set schedule.start_widen_from=100 --set schedule.start_widen_iters=600 > "$OUT/tb.txt" &
+    train transfer fencing tr240_fencing "${TR_MIN:-5}" --from "$(src pre_fencing)" --config $TR --pool-size 4 $EV \
+      --set fencing.start_distance_range=2.0 --set schedule.start_widen_from=100 --set schedule.start_widen_iters=600 > "$OUT/tf.txt" &
     wait; cat "$OUT/tb.txt" "$OUT/tf.txt"; rm -f "$OUT/tb.txt" "$OUT/tf.txt" ;;
   transfer-one)  # one sport alone (SPORT, default boxing): a run alone gets ~2.4x the samples/s it gets in a pair
     sp=${SPORT:-boxing}; KEYS=red/reward_mean,blue/reward_mean train transfer "$sp" "tr_$sp" "${TR_MIN:-8}" \
