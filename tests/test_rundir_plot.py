@@ -112,3 +112,16 @@ def test_a_second_process_cannot_open_a_run_in_use(tmp_path):
     again = subprocess.run([sys.executable, "-c", code, str(tmp_path / "run")], capture_output=True, text=True)
     assert again.returncode == 0, again.stdout + again.stderr
     assert WarpduelError  # the message above is a WarpduelError's
+
+
+def test_bouts_inside_training_get_their_panels_from_the_evaluated_rows_only(tmp_path):
+    from warpduel.plot import build_figure
+
+    rows = [{"iteration": i, "red/reward_mean": 0.1 * i} for i in range(1, 7)]
+    for r in rows[1::2]:  # eval.every = 2
+        r.update({"eval/score": 0.1 * r["iteration"], "eval/red_vs_blue/fall_share": 0.5, "eval/elo/red": 1510.0})
+    fig = build_figure(rows, str(tmp_path / "run"))
+    panel = next(ax for ax in fig.axes if ax.get_title() == "bouts inside training: red vs blue")
+    score = next(ln for ln in panel.get_lines() if ln.get_label() == "eval/score")
+    assert list(score.get_xdata()) == [2, 4, 6]
+    assert any(ax.get_title().startswith("bouts inside training: Elo") for ax in fig.axes)

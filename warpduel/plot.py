@@ -25,6 +25,11 @@ PANELS = (
     ("learner vs past opponents (pool)", ("red/vs_pool_win_rate", "blue/vs_pool_win_rate",
                                           "red/vs_pool_loss_rate", "blue/vs_pool_loss_rate")),
     ("falls / stuck / out of arena", ("falls", "stuck", "out_of_arena")),
+    # transfer's eval.* (mean action, official distance): what the players do, not the training metrics
+    ("bouts inside training: red vs blue", ("eval/score", "eval/red_vs_blue/decisive_share",
+                                            "eval/red_vs_blue/damage_share", "eval/red_vs_blue/fall_share",
+                                            "eval/red_vs_blue/met_share")),
+    ("bouts inside training: Elo (anchors at 1500)", ("eval/elo/red", "eval/elo/blue", "eval/elo/shared")),
     ("decoder frozen (schedule)", ("red/decoder_frozen", "shared/decoder_frozen")),
 )
 
