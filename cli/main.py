@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 import sys
 from pathlib import Path
 from typing import Optional
@@ -387,8 +388,9 @@ def _given(ctx: typer.Context, **values):
 def _minutes(value: float | None) -> float | None:
     if value is None:
         return None
-    if value <= 0:
-        raise WarpduelError(f"--time-limit must be positive (got {value})", hint="minutes, e.g. --time-limit 30")
+    if not (math.isfinite(value) and value > 0):  # nan compares false both ways: it would set no limit at all
+        raise WarpduelError(f"--time-limit must be a positive number of minutes (got {value})",
+                            hint="minutes, e.g. --time-limit 30")
     return 60.0 * value
 
 
