@@ -199,3 +199,13 @@ def test_a_pretrain_store_continues_at_another_number_of_worlds(run, clip_file, 
     assert result.iterations == 4 and "worlds = 3" in (store / "config.toml").read_text()
     with pytest.raises(WarpduelError, match="--worlds was 4"):
         pretrain(_cfg(clip_file, 5), run, resume=True, resume_changes=fewer)
+
+
+def test_resume_with_fewer_iterations_than_done_is_refused(run, clip_file, tmp_path):  # noqa: F811
+    import shutil
+
+    copy = tmp_path / "run"
+    shutil.copytree(run, copy)
+    with pytest.raises(WarpduelError, match="--iterations 2 is fewer than the 3 this run has done"):
+        pretrain(_cfg(clip_file, 2), copy, resume=True)
+    assert pretrain(_cfg(clip_file, 4), copy, resume=True).iterations == 4

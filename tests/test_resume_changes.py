@@ -43,7 +43,9 @@ def test_resume_refuses_what_it_cannot_change(run, cli):
     d, base = run
     if not (d / "run" / "config.toml").is_file():
         assert _run(cli, [*base, "--iterations", "1"])[0] == 0
-    resume = ["pretrain", "--run-dir", str(d / "run"), "--device", "cpu", "--resume", "--iterations", "1"]
+    done = torch.load(d / "run" / "checkpoints" / "latest.pt", weights_only=True)["iteration"]
+    # (a budget of the iterations done: the resumes that are not refused train nothing)
+    resume = ["pretrain", "--run-dir", str(d / "run"), "--device", "cpu", "--resume", "--iterations", str(done)]
     code, _, err = _run(cli, [*resume, "--worlds", "8"])
     assert code == 2 and "--worlds was 2, not 8" in err
     code, _, err = _run(cli, [*resume, "--set", "policy.action_std=0.2"])

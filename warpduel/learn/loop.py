@@ -26,6 +26,9 @@ def start_or_resume(trainer, run, latest: Path, resume: bool, cfg) -> tuple[floa
         if not latest.is_file():
             raise WarpduelError(f"{latest}: no checkpoint to resume from")
         trainer.load(latest)
+        if trainer.iteration > cfg.iterations:
+            raise WarpduelError(f"--iterations {cfg.iterations} is fewer than the {trainer.iteration} this run has done",
+                                hint=f"--iterations is the run's total: e.g. --iterations {trainer.iteration + 100}")
         if run is not None:
             last = run.truncate_metrics(trainer.iteration)
             # a campaign store keeps every 10th row: count the iterations after the last one kept
