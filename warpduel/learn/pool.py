@@ -199,12 +199,12 @@ class OpponentPool:
             self._results[learner, 0] += d.sum()
             self._results[learner, 1] += (d & (won == learner)).sum()
             self._results[learner, 2] += (d & (won == p)).sum()
-            ended_f = d.to(self.gate.dtype)
-            self.gate[learner, 0] += ended_f.sum()
-            self.gate[learner, 1] += (torch.where(won == learner, 1.0, torch.where(won == p, 0.0, 0.5)) * ended_f).sum()
+            # the learner's score of each ended bout (win 1, draw ½, loss 0): the gate's and pfsp's
+            ended = d.to(self.gate.dtype)
+            score = torch.where(won == learner, 1.0, torch.where(won == p, 0.0, 0.5)) * ended
+            self.gate[learner, 0] += ended.sum()
+            self.gate[learner, 1] += score.sum()
             if self.cfg.priority == "pfsp":  # booked to the snapshot the bout was against, before the next draw
-                ended = d.to(self.scores[p].dtype)
-                score = torch.where(won == learner, 1.0, torch.where(won == p, 0.0, 0.5)) * ended
                 # summed apart first: multiples of ½ add up exactly in any order (CUDA's index_add_ has none)
                 step = torch.zeros_like(self.scores[p]).index_add_(0, self.choice[p].clamp_min(0),
                                                                     torch.stack([ended, score], -1))
