@@ -5,6 +5,7 @@
 #   bash bench/gpu_stage.sh pre-pair | transfer-pair | solo-ratio | bouts     both sports side by side on one GPU
 #   SPORT=boxing TR_MIN=8 bash bench/gpu_stage.sh transfer-one                one sport's transfer alone
 #   bash bench/gpu_stage.sh transfer-new      both sports afresh from the 240 Hz decoders, with bouts inside training
+#   bash bench/gpu_stage.sh boxing-ab         boxing afresh, the paper's reward against the falls-lose terms side by side
 # The *-pair stages train boxing and fencing as two processes at once: a run of 4096 worlds leaves
 # the GPU partly idle between kernel launches, so two runs share it well (samples/s of each run is
 # then lower than alone; `solo-ratio` measures one run alone against `bench` in the same call).
@@ -112,6 +113,17 @@ case ${1:-} in
     train transfer fencing tr240_fencing "${TR_MIN:-5}" --from "$(src pre_fencing)" --config $TR --pool-size 4 $EV \
       --set fencing.start_distance_range=2.0 --set schedule.start_widen_from=100 --set schedule.start_widen_iters=600 > "$OUT/tf.txt" &
     wait; cat "$OUT/tb.txt" "$OUT/tf.txt"; rm -f "$OUT/tb.txt" "$OUT/tf.txt" ;;
+  boxing-ab)  # boxing afresh from the 240 Hz decoder, two arms side by side on the same budget: the paper's
+    # reward (tr240_boxing) against the terms that make falling lose (tr240_boxing_fl, campaign/configs/
+    # boxing-falls-lose.toml, but with the clip's start velocities as the bouts have them), judged by eval/
+    export KEYS=red/reward_mean,blue/reward_mean,eval/score
+    EV="--set eval.every=${EVAL_EVERY:-20} --set eval.bouts=16 --set eval.duration_s=20"
+    ST="--set boxing.start_distance_range=0.75 --set schedule.start_widen_from=100 --set schedule.start_widen_iters=600"
+    train transfer boxing tr240_boxing "${TR_MIN:-5}" --from "$(src pre_boxing)" --config $TR --pool-size 4 $EV $ST > "$OUT/ta.txt" &
+    train transfer boxing tr240_boxing_fl "${TR_MIN:-5}" --from "$(src pre_boxing)" --config $TR --pool-size 4 $EV $ST \
+      --set boxing.w_fall=100 --set boxing.w_knockdown=150 --set boxing.close_shaping=potential --set boxing.w_close=5 \
+      --set boxing.close_k=1.0 > "$OUT/tb.txt" &
+    wait; cat "$OUT/ta.txt" "$OUT/tb.txt"; rm -f "$OUT/ta.txt" "$OUT/tb.txt" ;;
   transfer-one)  # one sport alone (SPORT, default boxing): a run alone gets ~2.4x the samples/s it gets in a pair
     sp=${SPORT:-boxing}; KEYS=red/reward_mean,blue/reward_mean train transfer "$sp" "tr_$sp" "${TR_MIN:-8}" \
       --from "$(src pre_$sp)" --config $TR --pool-size 4 ;;
