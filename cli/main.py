@@ -210,13 +210,28 @@ def _bench_train(sport: str, worlds: Optional[str], device: str, iterations: int
     if not as_json:
         table = Table(title=f"warpduel bench --train — {sport}, {device}, {iterations} timed iterations per stage",
                       box=None, padding=(0, 1))
-        # short headers: the table fits 80 columns (rollout / update: seconds per iteration)
-        for col in ("stage", "Hz", "worlds", "samples/s", "world/s", "raw/s", "ratio", "rollout", "update"):
+        # short headers: the table fits 80 columns (rest/s, roll/s: the raw step at rest, at the rollout's states)
+        for col in ("stage", "Hz", "worlds", "samples/s", "world/s", "rest/s", "ratio", "roll/s", "ratio"):
             table.add_column(col, justify="right", no_wrap=True)
         for r in rows:
             table.add_row(r.stage, str(r.physics_hz), str(r.worlds), f"{r.samples_per_s:,.0f}", f"{r.world_steps_per_s:,.0f}",
-                          f"{r.raw_steps_per_s:,.0f}", f"{r.ratio:.3f}", f"{r.collect_s:.2f}", f"{r.update_s:.2f}")
+                          f"{r.raw_steps_per_s:,.0f}", f"{r.ratio:.3f}", f"{r.raw_rollout_steps_per_s:,.0f}",
+                          f"{r.ratio_rollout:.3f}")
         console.print(table)
+        _print_phases(rows)
+
+
+def _print_phases(rows) -> None:
+    """One line per phase: seconds per iteration and share, per stage (docs/training.md#where-the-time-goes)."""
+    from warpduel.learn.phase_clock import PHASES
+
+    table = Table(title="seconds per iteration, by phase (share)", box=None, padding=(0, 1))
+    table.add_column("phase", no_wrap=True)
+    for r in rows:
+        table.add_column(f"{r.stage} {r.worlds}", justify="right", no_wrap=True)
+    for name in (*PHASES, "other"):
+        table.add_row(name, *(f"{r.phases.get(name, 0.0):.3f} ({r.shares().get(name, 0.0):.0%})" for r in rows))
+    console.print(table)
 
 
 @app.command()

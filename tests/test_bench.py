@@ -113,12 +113,25 @@ def test_bench_train_prints_samples_raw_rate_and_ratio_per_stage(cli, monkeypatc
         assert abs(r["ratio"] - r["world_steps_per_s"] / r["raw_steps_per_s"]) < 1e-9
         # training steps the same physics and runs the policy and PPO on top: below the raw rate
         assert 0 < r["ratio"] <= NOISE, r
-        # a real training ran: one warm-up iteration, then the timed ones, every player learning
+        # a real training ran: one warm-up iteration, the timed ones, then as many timed by phase
         cfg, metrics = runs[r["stage"]]
-        assert cfg.worlds == 2 and cfg.iterations == r["iterations"] + 1 == len(metrics)
+        assert cfg.worlds == 2 and cfg.iterations == 2 * r["iterations"] + 1 == len(metrics)
         assert metrics[-1]["samples"] == cfg.iterations * cfg.worlds * players * cfg.ppo.steps_per_env
-        # samples/s is the timed iterations' median, the warm-up (compiles) left out
-        assert r["samples_per_s"] == pytest.approx(statistics.median(m["samples_per_s"] for m in metrics[1:]))
+        # samples/s is the timed iterations' median: the warm-up (compiles) and the phased ones left out
+        timed = metrics[1:1 + r["iterations"]]
+        assert r["samples_per_s"] == pytest.approx(statistics.median(m["samples_per_s"] for m in timed))
+        # the raw step again, on the trained worlds at their rollout's states, and its ratio
+        assert r["raw_rollout_steps_per_s"] > 0
+        assert abs(r["ratio_rollout"] - r["world_steps_per_s"] / r["raw_rollout_steps_per_s"]) < 1e-9
+        # the phases of the phased iteration: every one ran and they add up to its wall time
+        phases = r["phases"]
+        assert set(phases) == {"physics", "env", "policy", "bookkeeping", "update", "other"}
+        assert all(v >= 0 for v in phases.values()) and all(phases[k] > 0 for k in ("physics", "env", "policy", "update"))
+        phased = metrics[-1]
+        iteration_s = players * cfg.worlds * cfg.ppo.steps_per_env / phased["samples_per_s"]
+        assert sum(phases.values()) == pytest.approx(iteration_s, rel=0.25), (phases, iteration_s)
+        assert phases["update"] == pytest.approx(phased["update_s"], rel=0.25)
+        assert sum(r["phase_shares"].values()) == pytest.approx(1.0)
     # each stage's raw step at the physics it trained under: the shipped boxing decoder's for the
     # transfer (what it recorded; 480 Hz for files without a record), the default for the pretraining
     from warpduel.config import dynamics_of

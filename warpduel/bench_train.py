@@ -2,11 +2,17 @@
 
 Each stage runs a short real training (the shipped recipes' PPO settings, ``steps`` control steps
 per world per iteration) in a temporary run directory, then times the raw Newton control step of
-worlds of the same size and player count in the same process. ``ratio`` = world control steps per
-second while training ÷ raw control steps per second: the share of the physics rate that the
+worlds of the same size and player count in the same process, twice: on fresh worlds standing at
+rest (``raw_steps_per_s``) and on the trained worlds at the states their rollout left
+(``raw_rollout_steps_per_s``: moving, falling, in contact — dearer). ``ratio`` and ``ratio_rollout``
+= world control steps per second while training ÷ each: the share of the physics rate that the
 training loop (policy inference, rewards, PPO update) keeps. ``collect_s`` / ``update_s`` split an
-iteration into the rollout (physics, rewards, policy inference) and the PPO update; ``profile``
-writes torch.profiler's table of the second iteration (CUDA kernels, Warp's included, on a GPU).
+iteration into the rollout (physics, rewards, policy inference) and the PPO update. ``phases``: the
+seconds per iteration of each marked phase (warpduel/learn/phase_clock.py) — the physics, the rest
+of the env step (rewards, observations, restarts), policy inference, the rollout's bookkeeping, the
+update, and the other — timed over as many further iterations with the device synchronised at each
+phase edge (so that the samples/s above are not slowed by it). ``profile`` writes torch.profiler's
+table of the second iteration (CUDA kernels, Warp's included, on a GPU).
 """
 
 from __future__ import annotations
@@ -14,11 +20,13 @@ from __future__ import annotations
 import dataclasses
 import statistics
 import tempfile
-from dataclasses import dataclass
+import time
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from warpduel.config import SimConfig, replace_from_mapping, sport_config
 from warpduel.learn.config import PPOConfig
+from warpduel.learn.phase_clock import PHASES, PhaseClock
 
 
 @dataclass
@@ -36,9 +44,17 @@ class TrainBenchRow:
     collect_s: float  # per iteration: the rollout (physics, rewards, policy inference)
     update_s: float  # per iteration: the PPO update
     physics_hz: int  # what the stage trained under and the raw step was timed at (a transfer: its decoder's)
+    raw_rollout_steps_per_s: float = float("nan")  # the raw step at the states the training's rollout left
+    ratio_rollout: float = float("nan")
+    phases: dict = field(default_factory=dict)  # seconds per iteration: PHASES + "other"
+
+    def shares(self) -> dict[str, float]:
+        """Each phase's share of an iteration."""
+        total = sum(self.phases.values())
+        return {k: v / total for k, v in self.phases.items()} if total > 0 else {}
 
     def as_dict(self) -> dict:
-        return dict(self.__dict__)
+        return {**self.__dict__, "phase_shares": self.shares()}
 
 
 def _ppo(worlds: int, steps: int, changes: dict | None = None) -> PPOConfig:
@@ -51,9 +67,43 @@ def _ppo(worlds: int, steps: int, changes: dict | None = None) -> PPOConfig:
     return replace_from_mapping(cfg, changes or {}, "--set ppo") if changes else cfg
 
 
-def _rates(rows: list[dict]) -> dict[str, float]:
-    timed = rows[1:] or rows
-    return {k: statistics.median(r[k] for r in timed) for k in ("samples_per_s", "collect_s", "update_s")}
+def _rates(rows: list[dict], timed: int) -> dict[str, float]:
+    rows = rows[1:timed + 1] or rows  # the first iteration compiles and warms up; the phased ones come after
+    return {k: statistics.median(r[k] for r in rows) for k in ("samples_per_s", "collect_s", "update_s")}
+
+
+class _Phases:
+    """The phase clock over the iterations after the ``timed`` ones, and the wall time they took."""
+
+    def __init__(self, device: str, timed: int):
+        self.clock, self.timed, self.start, self.wall, self.iterations = PhaseClock(device), timed, None, 0.0, 0
+        self.seconds: dict[str, float] = {}
+
+    def __call__(self, iteration: int) -> None:
+        now = time.perf_counter()
+        if iteration == self.timed + 1:  # the clock runs from here (its syncs would slow the timed ones)
+            self.clock.start()
+            self.start = now
+        elif iteration > self.timed + 1:
+            self.wall, self.iterations = now - self.start, iteration - self.timed - 1
+            self.seconds = dict(self.clock.seconds)
+
+    def per_iteration(self) -> dict[str, float]:
+        if not self.iterations:
+            return {}
+        out = {k: self.seconds.get(k, 0.0) / self.iterations for k in PHASES}
+        out["other"] = max(0.0, self.wall / self.iterations - sum(out.values()))
+        return out
+
+    def raw_rollout(self, steps: int, repeats: int = 2) -> float:
+        """Control steps per second of the raw step of the last world trained, from its states."""
+        from warpduel.bench import _timed
+
+        world = self.clock.world
+        if world is None:
+            return float("nan")
+        best = min(_timed(world.raw_step, steps, world.device) for _ in range(repeats))
+        return world.worlds * steps / best
 
 
 class _Profile:
@@ -88,14 +138,29 @@ def bench_pretrain(sport: str, worlds: int, device: str, iterations: int, steps:
     from warpduel.pretrain import PretrainConfig, pretrain
     from warpduel.policy import PolicyConfig
 
-    cfg = PretrainConfig(sport=sport, worlds=worlds, iterations=iterations + 1, checkpoint_every=10**6,
+    cfg = PretrainConfig(sport=sport, worlds=worlds, iterations=2 * iterations + 1, checkpoint_every=10**6,
                          sim=sim, ppo=_ppo(worlds, steps, ppo),
                          policy=dataclasses.replace(PolicyConfig.for_sport(sport), action_std=0.05))
+    return _run(lambda run_dir, on_iteration: pretrain(cfg, run_dir, device=device, on_iteration=on_iteration),
+                _Profile(profile, f"pretrain {sport}, {worlds} worlds, {device}", device), device, iterations, sim)
+
+
+def _run(train, hook: _Profile, device: str, iterations: int, sim: SimConfig) -> dict:
+    """``train(run_dir, on_iteration)`` for 1 + 2 × ``iterations`` iterations: the warm-up, the timed
+    ones, then the phased ones."""
     rows: list[dict] = []
-    hook = _Profile(profile, f"pretrain {sport}, {worlds} worlds, {device}", device)
-    with tempfile.TemporaryDirectory(prefix="warpduel-bench-") as tmp:
-        pretrain(cfg, Path(tmp) / "run", device=device, on_iteration=lambda i, m: hook(i, rows, m))
-    return {**_rates(rows), "sim": sim}
+    phases = _Phases(device, iterations)
+
+    def on_iteration(i: int, metrics: dict) -> None:
+        hook(i, rows, metrics)
+        phases(i)
+
+    try:
+        with tempfile.TemporaryDirectory(prefix="warpduel-bench-") as tmp:
+            train(Path(tmp) / "run", on_iteration)
+    finally:
+        phases.clock.stop()
+    return {**_rates(rows, iterations), "sim": sim, "phases": phases}
 
 
 def _transfer_config(sport: str, worlds: int, iterations: int, steps: int, sim: SimConfig, ppo: dict | None):
@@ -107,7 +172,7 @@ def _transfer_config(sport: str, worlds: int, iterations: int, steps: int, sim: 
     from warpduel.transfer import TransferConfig, physics_of_decoder
 
     decoder = Path(str(resources.files("warpduel.assets").joinpath(f"policies/{sport}_imitation.pt")))
-    cfg = TransferConfig(sport=sport, source=str(decoder), worlds=worlds, iterations=iterations + 1,
+    cfg = TransferConfig(sport=sport, source=str(decoder), worlds=worlds, iterations=2 * iterations + 1,
                          checkpoint_every=10**6, sim=sim, ppo=_ppo(worlds, steps, ppo))
     return physics_of_decoder(cfg, decoder, read_decoder(decoder), resume=False)
 
@@ -117,11 +182,8 @@ def bench_transfer(sport: str, worlds: int, device: str, iterations: int, steps:
     from warpduel.transfer import transfer
 
     cfg = _transfer_config(sport, worlds, iterations, steps, sim, ppo)
-    rows: list[dict] = []
-    hook = _Profile(profile, f"transfer {sport}, {worlds} worlds, {device}", device)
-    with tempfile.TemporaryDirectory(prefix="warpduel-bench-") as tmp:
-        transfer(cfg, Path(tmp) / "run", device=device, on_iteration=lambda i, m: hook(i, rows, m))
-    return {**_rates(rows), "sim": cfg.sim}
+    return _run(lambda run_dir, on_iteration: transfer(cfg, run_dir, device=device, on_iteration=on_iteration),
+                _Profile(profile, f"transfer {sport}, {worlds} worlds, {device}", device), device, iterations, cfg.sim)
 
 
 def bench_training(sport: str, worlds: int, device: str, *, stages=("pretrain", "transfer"), iterations: int = 3,
@@ -139,8 +201,11 @@ def bench_training(sport: str, worlds: int, device: str, *, stages=("pretrain", 
         run = bench_pretrain if stage == "pretrain" else bench_transfer
         rates = run(sport, worlds, device, iterations, steps, sim, profile, ppo)
         # the raw step of the physics the stage trained under (a transfer takes its decoder's)
+        phases = rates["phases"]
+        rollout_raw = phases.raw_rollout(raw_steps)  # first: the trained worlds are still at their rollout's states
         raw = bench_one(sport_config(sport), worlds, device, raw_steps, sim=rates["sim"], players=players, repeats=2)
         world_steps = rates["samples_per_s"] / players  # every player of a transfer world learns
         yield TrainBenchRow(stage, sport, worlds, players, raw.device, iterations, rates["samples_per_s"],
                             world_steps, raw.raw_steps_per_s, world_steps / raw.raw_steps_per_s,
-                            rates["collect_s"], rates["update_s"], rates["sim"].physics_hz)
+                            rates["collect_s"], rates["update_s"], rates["sim"].physics_hz,
+                            rollout_raw, world_steps / rollout_raw, phases.per_iteration())

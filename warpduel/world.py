@@ -23,6 +23,7 @@ from warpduel.errors import AssetError, WarpduelError
 from warpduel.kernels import body_state as bs_kernels
 from warpduel.kernels.pd import actions_to_targets
 from warpduel.kernels.reset import expand_world_mask, write_masked_joint_state
+from warpduel.learn.phase_clock import phase
 
 from warpduel.kernels.common import FREE_Q as FREE_COORDS, FREE_QD as FREE_DOFS  # noqa: E402,F401  the root's free joint
 
@@ -318,18 +319,22 @@ class DuelWorld:
         with wp.ScopedDevice(self.device):
             if self.device.is_capturing:  # an env records its whole step (envs/captured.py): inline
                 self._control_step()
-            elif self._use_graph():
-                if self._graph is None:
-                    # The eager warm-up compiles kernels, allocates, and is this call's step; the
-                    # capture only records launches, it does not advance the simulation.
-                    self._control_step()
-                    with wp.ScopedCapture() as capture:
-                        self._control_step()
-                    self._graph = capture.graph
-                    return
-                wp.capture_launch(self._graph)
-            else:
+                return
+            with phase("physics", world=self):
+                self._timed_step()
+
+    def _timed_step(self) -> None:
+        if not self._use_graph():
+            self._control_step()
+        elif self._graph is None:
+            # The eager warm-up compiles kernels, allocates, and is this call's step; the
+            # capture only records launches, it does not advance the simulation.
+            self._control_step()
+            with wp.ScopedCapture() as capture:
                 self._control_step()
+            self._graph = capture.graph
+        else:
+            wp.capture_launch(self._graph)
 
     def raw_step(self) -> None:
         """The physics substeps of one control step, nothing else: the benchmark's baseline."""

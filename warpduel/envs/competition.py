@@ -62,6 +62,7 @@ from warpduel.config import SimConfig, SportConfig, WorldConfig, sport_config
 from warpduel.envs.captured import CapturedSteps
 from warpduel.envs.competition_config import CompetitionConfig
 from warpduel.envs.state import arrays_state, load_arrays
+from warpduel.learn.phase_clock import phase
 from warpduel.errors import AssetError, WarpduelError
 from warpduel.kernels import competition as K
 from warpduel.world import FREE_DOFS, DuelWorld
@@ -314,7 +315,7 @@ class CompetitionEnv:
         return self.obs_t
 
     def step(self, actions: torch.Tensor):
-        with wp.ScopedDevice(self.wp_device):
+        with wp.ScopedDevice(self.wp_device), phase("env"):
             self.actions_t.copy_(actions.reshape(self.actions_t.shape))
             self._captured(self._advance, key=self.auto_reset)
         return self.obs_t, self.reward_t, self.terminated_t, self.truncated_t, self._info

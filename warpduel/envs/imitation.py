@@ -25,6 +25,7 @@ from warpduel.envs.captured import CapturedSteps
 from warpduel.envs.imitation_config import ImitationRewardConfig
 from warpduel.envs.imitation_reward import ImitationReward
 from warpduel.envs.state import arrays_state, load_arrays
+from warpduel.learn.phase_clock import phase
 from warpduel.kernels import imitation_episode as K
 from warpduel.motion.clip import Clip
 from warpduel.motion.library import MotionLibrary
@@ -122,7 +123,7 @@ class ImitationEnv:
         return self.obs_t
 
     def step(self, actions: torch.Tensor):
-        with wp.ScopedDevice(self.wp_device):
+        with wp.ScopedDevice(self.wp_device), phase("env"):
             self.actions_t.copy_(actions.reshape(self.actions_t.shape))
             self._captured(self._advance)
         self._terms_sum += self.terms_t.sum(dim=0, dtype=torch.float64)

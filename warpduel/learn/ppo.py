@@ -33,6 +33,7 @@ from warpduel.learn.cuda_graph import GraphedStep, gather_into, static_like
 from warpduel.learn.distributed import Communicator, rank_seed
 from warpduel.learn.normalizer import Moments
 from warpduel.learn.overlap import Pipeline, copy_module_
+from warpduel.learn.phase_clock import timed
 from warpduel.learn.rollout import Collector, RolloutBuffer, VecEnv, compute_gae, summarize
 
 
@@ -175,6 +176,7 @@ class PPO:
         """PPO epochs on ``buf``, then merge ``obs_moments`` (this rank's) into the normaliser."""
         return self.finish_update(self.begin_update(buf, obs_moments))
 
+    @timed("update")
     def begin_update(self, buf: RolloutBuffer, obs_moments: Moments | None = None) -> dict[str, Any]:
         """Queue the update's device work (GAE, every minibatch step) without a host sync, so that
         on a GPU the host can go on to queue a rollout beside it (``ppo.overlap_update``);
@@ -246,6 +248,7 @@ class PPO:
 
     WEIGHT_MAX = 1.0
 
+    @timed("update")
     def finish_update(self, pending: dict[str, Any]) -> dict[str, float]:
         """The rest of :meth:`begin_update`'s update: the finite check, the normaliser's new
         statistics and the metrics (host syncs)."""

@@ -32,6 +32,7 @@ import torch
 from warpduel.errors import WarpduelError
 from warpduel.learn.cuda_graph import GraphedStep
 from warpduel.learn.normalizer import Moments
+from warpduel.learn.phase_clock import phase
 
 
 class VecEnv(Protocol):
@@ -231,11 +232,12 @@ class Collector:
     def act(self, t: int) -> torch.Tensor:
         """The actions of step ``t`` (a tensor this collector overwrites at its next step)."""
         # drawn outside the graph, from the collector's own generator: the same draws either way
-        torch.randn(self._noise.shape, generator=self.generator, device=self.device, out=self._noise)
-        if self.graphed:
-            self._act_graph(self._key)
-        else:
-            self._act_step()
+        with phase("policy"):
+            torch.randn(self._noise.shape, generator=self.generator, device=self.device, out=self._noise)
+            if self.graphed:
+                self._act_graph(self._key)
+            else:
+                self._act_step()
         return self._actions
 
     def _act_step(self) -> None:
@@ -252,7 +254,10 @@ class Collector:
             mine.copy_(new)
 
     def record(self, t: int, next_obs, reward, terminated, truncated, final_obs) -> None:
-        inputs = (next_obs, reward, terminated, truncated, final_obs)
+        with phase("bookkeeping"):
+            self._record(next_obs, reward, terminated, truncated, final_obs)
+
+    def _record(self, *inputs) -> None:
         if not self.graphed:
             self._record_inputs = inputs
             self._record_step()

@@ -22,6 +22,7 @@ import torch
 from warpduel.learn.checkpoint import load_checkpoint, save_checkpoint
 from warpduel.learn.config import PPOConfig
 from warpduel.learn.distributed import Communicator, rank_seed
+from warpduel.learn.phase_clock import phase
 from warpduel.learn.pool import OpponentPool, PoolConfig
 from warpduel.learn.ppo import Trainer, phase_timer
 from warpduel.learn.schedule import TransferSchedule
@@ -157,7 +158,8 @@ class SelfPlayTrainer:
                 actions = torch.empty((self.env.num_envs, 2, acts[0].shape[-1]), device=acts[0].device)
                 for p, (seat, a) in enumerate(zip(self.seats, acts)):
                     actions[seat.worlds, p] = a
-                self.pool.act(actions)
+                with phase("policy"):  # the pool's snapshots acting in the worlds they play
+                    self.pool.act(actions)
             obs, reward, terminated, truncated, info = self.env.step(actions)
             for seat, c in zip(self.seats, self.collectors):
                 c.record(t, seat.pick(obs), seat.pick(reward), seat.pick_flags(terminated),
