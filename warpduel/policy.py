@@ -177,6 +177,7 @@ class ActOutput(NamedTuple):
     value: torch.Tensor  # (E,)
     omega_hat: torch.Tensor  # (E, N) the new recurrent state ω̂_t
     mean: torch.Tensor  # (E, A)
+    experts: torch.Tensor | None = None  # (N, E, A) every expert's output (a frozen decoder's: reused by the update)
 
 
 class EvalOutput(NamedTuple):
@@ -240,11 +241,15 @@ class Policy(nn.Module):
         a = self.cfg.alpha
         return omega, (1.0 - a) * omega + a * omega_prev
 
-    def _mean(self, obs_n: torch.Tensor, omega_prev: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    def _mean(self, obs_n: torch.Tensor, omega_prev: torch.Tensor,
+              experts: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """μ_t, ω̂_t and the experts' outputs (N, B, A); ``experts``: those outputs already computed
+        (a frozen decoder on the same normalised body state gives the same), not recomputed."""
         _, omega_hat = self.expert_weights(obs_n, omega_prev)
-        experts = self.decoder(obs_n[:, : self.cfg.body_dim])  # (N, B, A)
+        if experts is None:
+            experts = self.decoder(obs_n[:, : self.cfg.body_dim])  # (N, B, A)
         mean = torch.einsum("bn,nba->ba", omega_hat, experts)
-        return mean, omega_hat
+        return mean, omega_hat, experts
 
     def _value_n(self, obs_n: torch.Tensor) -> torch.Tensor:
         return self.critic(obs_n).squeeze(-1) * self.value_scale + self.value_loc
@@ -266,7 +271,7 @@ class Policy(nn.Module):
 
     def forward(self, obs: torch.Tensor, omega_prev: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Mean action μ_t and ω̂_t (deterministic use: bouts, export)."""
-        return self._mean(self.obs_norm(obs), omega_prev)
+        return self._mean(self.obs_norm(obs), omega_prev)[:2]
 
     def value(self, obs: torch.Tensor) -> torch.Tensor:
         return self._value_n(self.obs_norm(obs))
@@ -283,19 +288,21 @@ class Policy(nn.Module):
         """``noise``: the standard-normal draws (E, A) to explore with, drawn by the caller (a CUDA
         graph replaying this call cannot draw from ``generator`` itself); else drawn here."""
         obs_n = self.obs_norm(obs)
-        mean, omega_hat = self._mean(obs_n, omega_prev)
+        mean, omega_hat, experts = self._mean(obs_n, omega_prev)
         if deterministic:
             actions = mean
         else:
             if noise is None:
                 noise = torch.randn(mean.shape, generator=generator, device=mean.device, dtype=mean.dtype)
             actions = mean + noise * torch.exp(self.log_std)
-        return ActOutput(actions, self._log_prob(actions, mean), self._value_n(obs_n), omega_hat, mean)
+        return ActOutput(actions, self._log_prob(actions, mean), self._value_n(obs_n), omega_hat, mean, experts)
 
-    def evaluate(self, obs: torch.Tensor, omega_prev: torch.Tensor, actions: torch.Tensor) -> EvalOutput:
-        """Log-prob / entropy / value of stored actions, recomputing ω̂_t from the stored ω̂_{t−1}."""
+    def evaluate(self, obs: torch.Tensor, omega_prev: torch.Tensor, actions: torch.Tensor,
+                 experts: torch.Tensor | None = None) -> EvalOutput:
+        """Log-prob / entropy / value of stored actions, recomputing ω̂_t from the stored ω̂_{t−1};
+        ``experts`` (N, B, A): the experts' outputs the rollout stored, while the decoder is frozen."""
         obs_n = self.obs_norm(obs)
-        mean, omega_hat = self._mean(obs_n, omega_prev)
+        mean, omega_hat, _ = self._mean(obs_n, omega_prev, experts)
         entropy = (0.5 + _LOG_SQRT_2PI + self.log_std).sum().expand(mean.shape[0])
         return EvalOutput(self._log_prob(actions, mean), entropy, self._value_n(obs_n), mean, omega_hat)
 

@@ -203,6 +203,10 @@ class PPO:
         }
         if cfg.overlap_update:
             self._decouple(data)
+        elif buf.experts is not None and not any(p.requires_grad for p in policy.decoder.parameters()):
+            # a frozen decoder's experts are what the rollout computed on the same (normalised) body
+            # states: reused, the update's forward pass skips the experts (most of its work)
+            data["experts"] = buf.flat(buf.experts)
         n_local = data["adv"].shape[0]
         device = data["adv"].device
         comm.assert_same(n_local, "samples per rank", device)
@@ -295,7 +299,8 @@ class PPO:
         """One minibatch: loss → backward → all-reduce grads (+KL) → clip → lr rule → Adam; the
         six statistics are added to ``sums``. No host sync when graphed (the lr rule runs on the device)."""
         cfg, policy = self.cfg, self.policy
-        out = policy.evaluate(mb["obs"], mb["omega_prev"], mb["actions"])
+        experts = mb["experts"].transpose(0, 1) if "experts" in mb else None  # (B, N, A) → (N, B, A)
+        out = policy.evaluate(mb["obs"], mb["omega_prev"], mb["actions"], experts)
         log_ratio = out.log_prob - mb["log_probs"]
         ratio = torch.exp(log_ratio)
         surr = torch.minimum(ratio * mb["adv"], torch.clamp(ratio, 1 - cfg.clip, 1 + cfg.clip) * mb["adv"])
@@ -451,12 +456,16 @@ class Trainer:
         *,
         seed: int = 0,
         comm: Communicator | None = None,
+        keep_experts: bool = False,
     ):
+        """``keep_experts``: the rollout stores every expert's output, for updates while the decoder is
+        frozen (a transfer; not with ``ppo.overlap_update``, whose samples an older policy drew)."""
         self.comm = comm or Communicator()
         self.comm.broadcast_module_(policy)  # ranks built their models from different seeds
         self.env, self.policy, self.cfg = env, policy, cfg
         self.buffer = RolloutBuffer(
-            cfg.steps_per_env, env.num_envs, env.obs_dim, env.action_dim, policy.cfg.num_experts, torch.device(env.device)
+            cfg.steps_per_env, env.num_envs, env.obs_dim, env.action_dim, policy.cfg.num_experts, torch.device(env.device),
+            keep_experts=keep_experts and not cfg.overlap_update,
         )
         # ppo.overlap_update: the collector acts with a copy of the policy while the update changes
         # the policy itself (warpduel/learn/overlap.py)

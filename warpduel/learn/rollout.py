@@ -58,9 +58,13 @@ class RolloutBuffer:
     ``omega_prev`` is the ω̂_{t−1} the policy was given at step t (already reset to 1/N at an
     episode start); PPO recomputes ω̂_t from it so stored actions are scored under the same ω̂.
     ``final_values`` holds V(final_obs) for every step; GAE reads it only where ``truncated``.
+    ``experts`` (with ``keep_experts``): every expert's output at each step, (T, E, N, A), which the
+    update reuses while the decoder is frozen (a transfer's Enc-only phases) instead of recomputing
+    the experts for every minibatch of every epoch.
     """
 
-    def __init__(self, steps: int, num_envs: int, obs_dim: int, action_dim: int, num_experts: int, device):
+    def __init__(self, steps: int, num_envs: int, obs_dim: int, action_dim: int, num_experts: int, device,
+                 keep_experts: bool = False):
         T, E = steps, num_envs
         f = dict(device=device, dtype=torch.float32)
         self.obs = torch.zeros(T, E, obs_dim, **f)
@@ -74,6 +78,10 @@ class RolloutBuffer:
         self.truncated = torch.zeros(T, E, dtype=torch.bool, device=device)
         self.final_values = torch.zeros(T, E, **f)
         self.last_values = torch.zeros(E, **f)  # V(obs after the last step), bootstrap of the tail
+        self.experts = torch.zeros(T, E, num_experts, action_dim, **f) if keep_experts else None
+
+    def _fields(self) -> tuple[str, ...]:
+        return (*_FIELDS, "last_values") + (("experts",) if self.experts is not None else ())
 
     @property
     def steps(self) -> int:
@@ -87,19 +95,21 @@ class RolloutBuffer:
     def cat(cls, buffers: list[RolloutBuffer]) -> RolloutBuffer:
         """Buffers side by side along the env axis (one process holding several ranks' data)."""
         out = cls.__new__(cls)
-        for name in (*_FIELDS, "last_values"):
+        out.experts = None
+        for name in buffers[0]._fields():
             setattr(out, name, torch.cat([getattr(b, name) for b in buffers], dim=1 if name != "last_values" else 0))
         return out
 
     def empty_like(self) -> RolloutBuffer:
         out = RolloutBuffer.__new__(RolloutBuffer)
-        for name in (*_FIELDS, "last_values"):
+        out.experts = None
+        for name in self._fields():
             setattr(out, name, torch.empty_like(getattr(self, name)))
         return out
 
     def copy_(self, other: RolloutBuffer) -> None:
         """Every field ← ``other``'s, in place."""
-        for name in (*_FIELDS, "last_values"):
+        for name in self._fields():
             getattr(self, name).copy_(getattr(other, name))
 
     def flat(self, x: torch.Tensor) -> torch.Tensor:
@@ -246,6 +256,8 @@ class Collector:
         for field, value in ((buf.obs, obs), (buf.omega_prev, self.omega), (buf.actions, out.actions),
                              (buf.means, out.mean), (buf.log_probs, out.log_prob), (buf.values, out.value)):
             field.index_copy_(0, t, value[None])
+        if buf.experts is not None:
+            buf.experts.index_copy_(0, t, out.experts.transpose(0, 1)[None])
         self._actions.copy_(out.actions)
         self._omega_hat.copy_(out.omega_hat)
         merged = self.moments.merge(Moments.of_batch(obs))

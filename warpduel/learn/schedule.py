@@ -57,6 +57,10 @@ class TransferSchedule:
             raise WarpduelError(f"--enc-only-iters/--alternate-every only apply to --schedule alternating, "
                                 f"not {self.mode!r}", hint="drop them or use --schedule alternating")
 
+    def freezes_decoder(self) -> bool:
+        """Whether any iteration trains with the decoder frozen (Enc-only)."""
+        return self.mode != "e2e"
+
     def phase(self, iteration: int) -> str:
         """The phase of (0-based) ``iteration``: "enc-only" or "e2e"."""
         if self.mode != "alternating":

@@ -22,7 +22,7 @@ import torch
 from warpduel.learn.checkpoint import load_checkpoint, save_checkpoint
 from warpduel.learn.config import PPOConfig
 from warpduel.learn.distributed import Communicator, rank_seed
-from warpduel.learn.phase_clock import phase
+from warpduel.learn.phase_clock import phase as clocked
 from warpduel.learn.pool import OpponentPool, PoolConfig
 from warpduel.learn.ppo import Trainer, phase_timer
 from warpduel.learn.schedule import TransferSchedule
@@ -75,7 +75,8 @@ class SelfPlayTrainer:
             self.seats = [_SeatView(env, obs0, p, self.pool.learner_worlds(p) if self.pool else None) for p in (0, 1)]
         # one standard Trainer per seat (its own buffer, collector and PPO); the seats step the
         # shared env in lockstep, so this class runs the rollout and each Trainer learns from its part
-        self.learners = [Trainer(seat, policy, cfg, seed=seed + 1000 * i, comm=self.comm)
+        self.learners = [Trainer(seat, policy, cfg, seed=seed + 1000 * i, comm=self.comm,
+                                 keep_experts=schedule.freezes_decoder())
                          for i, (seat, policy) in enumerate(zip(self.seats, policies))]
         # the decoders as built from the pretrained one, before any checkpoint is loaded: what
         # schedule.decoder_anchor pulls back toward
@@ -158,7 +159,7 @@ class SelfPlayTrainer:
                 actions = torch.empty((self.env.num_envs, 2, acts[0].shape[-1]), device=acts[0].device)
                 for p, (seat, a) in enumerate(zip(self.seats, acts)):
                     actions[seat.worlds, p] = a
-                with phase("policy"):  # the pool's snapshots acting in the worlds they play
+                with clocked("policy"):  # the pool's snapshots acting in the worlds they play
                     self.pool.act(actions)
             obs, reward, terminated, truncated, info = self.env.step(actions)
             for seat, c in zip(self.seats, self.collectors):
