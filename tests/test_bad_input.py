@@ -160,6 +160,12 @@ def test_the_installed_console_script_gives_a_usage_error_in_one_message(tmp_pat
      "--seconds must be a number of seconds"),
     (["track", "assets/policies/fencing_imitation.pt", "--device", "cpu", "--worlds", "100000000"],
      "--worlds must be between"),
+    (["pretrain", "--device", "cpu", "--set", "sim.njmax=0"], "sim.njmax must be a whole number of at least 1"),
+    (["pretrain", "--device", "cpu", "--set", "sim.nconmax=-5"], "sim.nconmax must be a whole number of at least 1"),
+    (["pretrain", "--device", "cpu", "--set", "sim.ls_iterations=0"], "sim.ls_iterations must be a whole number"),
+    (["transfer", "--device", "cpu", "--from", "assets/policies/boxing_imitation.pt", "--set", "sim.iterations=-1"],
+     "sim.iterations must be a whole number of at least 1"),
+    (["bench", "--device", "cpu", "--set", "sim.njmax=-1"], "sim.njmax must be a whole number"),
 ])
 def test_bad_numbers_types_and_files_of_settings_are_refused_before_the_work(args, says, tmp_path, cli):
     (tmp_path / "latin1.toml").write_bytes("# r\xe9glages\n".encode("latin-1"))

@@ -104,6 +104,12 @@ class SimConfig:
             raise WarpduelError("sim.action_range must be positive")
         if self.cpu_threads < 0:
             raise WarpduelError(f"sim.cpu_threads must be 0 (one per core) or more, got {self.cpu_threads}")
+        # MuJoCo-Warp's capacities and solver iterations: 0 or less gives no constraints or no
+        # solve at all (the CPU solver ignored them silently), so a run would learn nothing real
+        for name in ("njmax", "nconmax", "iterations", "ls_iterations"):
+            if getattr(self, name) < 1:
+                raise WarpduelError(f"sim.{name} must be a whole number of at least 1, got {getattr(self, name)}",
+                                    hint=f"the default is {getattr(SimConfig, name)}")
         if self.cpu_solver not in CPU_SOLVERS:
             raise WarpduelError(f"sim.cpu_solver must be one of {', '.join(CPU_SOLVERS)}, got {self.cpu_solver!r}")
 
