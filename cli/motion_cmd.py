@@ -154,6 +154,12 @@ def import_cmd(
                 name += "_" + Path(path).suffix.lstrip(".").lower()
             try:
                 loaded = load_input(path, joint_map, name=name, smooth_s=smooth)
+                # a clip of one frame has no motion to imitate (no velocity, no start time to
+                # sample): pretrain would refuse the file only after it was imported
+                short = [c for c in loaded.clips if c.num_frames < 2]
+                if short:
+                    raise MotionError(path, f"{short[0].num_frames} frame(s) at {short[0].fps:g} Hz: a clip "
+                                            "needs at least 2 frames to imitate")
             except WarpduelError as e:
                 if single:
                     raise

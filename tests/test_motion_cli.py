@@ -274,3 +274,18 @@ def test_import_smooth_option(tmp_path, motion_cli):
     res = motion_cli("import", CMU_13_17, "-o", out, "--smooth", "0.03")
     assert res.returncode == 0, res.stderr
     assert out.is_file() and "13_17" in res.stdout
+
+
+def test_import_refuses_a_one_frame_clip(tmp_path, motion_cli):
+    """A one-frame take was imported (exit 0) and refused only later by pretrain."""
+    one = tmp_path / "one.bvh"
+    one.write_text(synthetic_bvh(frames=1))
+    out = tmp_path / "clips.npz"
+    _one_error_line(motion_cli("import", one, "-o", out), "one.bvh", "at least 2 frames")
+    assert not out.exists()
+    d = tmp_path / "takes"  # in a folder: skipped like any other bad file, the good ones imported
+    d.mkdir()
+    (d / "one.bvh").write_text(synthetic_bvh(frames=1))
+    (d / "walk.bvh").write_text(synthetic_bvh())
+    res = motion_cli("import", d, "-o", out)
+    assert res.returncode == 0 and "skipped" in res.stderr and "at least 2 frames" in res.stderr, res.stderr
