@@ -187,3 +187,26 @@ def test_outputs_that_could_not_be_written_are_refused_before_the_work(args, say
     out = cli(*[a.format(tmp=tmp_path) for a in args], cwd=REPO)
     assert out.returncode == 2 and says in out.stderr and "Traceback" not in out.stderr, out.stderr[-400:]
     assert not (tmp_path / "clips.txt").exists()
+
+
+@pytest.mark.parametrize("old, new, says", [
+    ("float physics:mass = 5", "float physics:mass = nan", "has mass nan"),
+    ("float physics:mass = 5", "float physics:mass = -2", "has mass -2"),
+    ("float physics:mass = 8", "float physics:mass = 8\n        float3 physics:diagonalInertia = (0.1, nan, 0.1)",
+     "has diagonal inertia"),
+    ("float physics:mass = 8", "float physics:mass = 8\n        float3 physics:diagonalInertia = (0.1, -0.1, 0.1)",
+     "has diagonal inertia"),
+])
+def test_a_character_mass_or_inertia_that_is_nan_or_negative_is_refused(old, new, says, tmp_path, cli):
+    """Such a character reached Newton (a warning) and a bout ran with exit 0."""
+    path = _edited(tmp_path, old, new, 1)
+    with pytest.raises(AssetError, match=says):
+        inspect_character(path)
+    res = cli("bench", "--character", str(path), "--worlds", "1", "--steps", "1", "--device", "cpu")
+    lines = [line for line in res.stderr.strip().splitlines() if line.strip()]
+    assert res.returncode == 2 and len(lines) == 1 and says in lines[0], res.stderr
+
+
+def test_a_character_that_leaves_its_mass_to_density_is_accepted(tmp_path):
+    path = _edited(tmp_path, "float physics:mass = 5", "float physics:mass = 0", 1)
+    assert inspect_character(path).mass > 0

@@ -103,7 +103,7 @@ def inspect_character(path: str | Path) -> CharacterInfo:
 
     mass = 0.0
     for link in links:
-        m = UsdPhysics.MassAPI(link).GetMassAttr().Get() if link.HasAPI(UsdPhysics.MassAPI) else None
+        m = _authored_mass(path, link)
         mass += float(m or 0.0)
     return CharacterInfo(
         path=path,
@@ -113,3 +113,28 @@ def inspect_character(path: str | Path) -> CharacterInfo:
         role_shapes={k: tuple(v) for k, v in role_shapes.items()},
         mass=mass,
     )
+
+
+def _authored_mass(path: Path, link) -> float | None:
+    """A link's authored mass, checked with its authored inertia: NaN, infinite or non-positive
+    values would reach Newton (a warning, then worlds that blow up or never move). Unauthored (or
+    USD's 0 = "derive it from the colliders' density") stays for Newton to compute."""
+    import math
+
+    from pxr import UsdPhysics
+
+    if not link.HasAPI(UsdPhysics.MassAPI):
+        return None
+    api = UsdPhysics.MassAPI(link)
+    where = link.GetPath()
+    attr = api.GetMassAttr()
+    m = attr.Get() if attr.HasAuthoredValue() else None
+    if m is not None and not (math.isfinite(m) and m >= 0.0):
+        raise AssetError(str(path), f"link {where} has mass {m}; a mass must be a finite number of kg, "
+                                    "above 0 (0 or unauthored: derived from its colliders' density)")
+    attr = api.GetDiagonalInertiaAttr()
+    inertia = tuple(attr.Get()) if attr.HasAuthoredValue() else ()
+    if inertia and any(inertia) and not all(math.isfinite(v) and v > 0.0 for v in inertia):
+        raise AssetError(str(path), f"link {where} has diagonal inertia {inertia}; each must be a finite number "
+                                    "of kg·m² above 0", hint="or leave physics:diagonalInertia unauthored")
+    return m
