@@ -24,7 +24,9 @@ def main() -> None:
     ap.add_argument("--fps", type=float, default=30.0)
     ap.add_argument("--keys", default="")
     args = ap.parse_args()
-    rows = read_metrics(args.run_dir)
+    # null (strict JSON's undefined) and an older log's NaN: not a number to compare or print
+    rows = [{k: v for k, v in r.items() if not (v is None or (isinstance(v, float) and math.isnan(v)))}
+            for r in read_metrics(args.run_dir)]
     keys = KEYS + tuple(k for k in args.keys.split(",") if k)
     for r in rows:
         if r["iteration"] % args.every == 0 or r is rows[-1]:

@@ -125,3 +125,38 @@ def test_bouts_inside_training_get_their_panels_from_the_evaluated_rows_only(tmp
     score = next(ln for ln in panel.get_lines() if ln.get_label() == "eval/score")
     assert list(score.get_xdata()) == [2, 4, 6]
     assert any(ax.get_title().startswith("bouts inside training: Elo") for ax in fig.axes)
+
+
+def _strict(line: str) -> dict:
+    """json.loads as other languages' parsers read it: a bare NaN / Infinity is an error."""
+    def refuse(name):
+        raise ValueError(f"not JSON: {name}")
+    return json.loads(line, parse_constant=refuse)
+
+
+def test_metrics_rows_are_strict_json_and_readers_take_null_and_old_nan(tmp_path):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    run = RunDir(tmp_path / "run", tensorboard=False)
+    run.write_config(WorldConfig())
+    for i in range(1, 4):
+        run.log(i, {"samples": 1000.0 * i, "mean_reward": float("nan") if i == 2 else 0.1 * i,
+                    "kl": float("inf"), "episode_length": 10.0, "train_time_s": float(i)})
+    run.close()
+    lines = (run.path / "metrics.jsonl").read_text().splitlines()
+    rows = [_strict(line) for line in lines]
+    assert rows[1]["mean_reward"] is None and all(r["kl"] is None for r in rows)
+    assert read_metrics(run.path)[1]["mean_reward"] is None
+    plot_run(run.path, tmp_path / "null.png")
+    # a log written before: bare NaN (Python's json reads it) still plots and summarises
+    with open(run.path / "metrics.jsonl", "a") as f:
+        f.write('{"iteration": 4, "samples": 4000.0, "mean_reward": NaN, "episode_length": 10.0, "train_time_s": NaN}\n')
+    plot_run(run.path, tmp_path / "nan.png")
+    repo = Path(__file__).resolve().parents[1]
+    out = subprocess.run([sys.executable, str(repo / "bench" / "run_summary.py"), str(run.path), "--every", "1"],
+                         capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    summary = [_strict(line) for line in out.stdout.splitlines()]
+    assert summary[-1]["best_iteration"] == 3 and "mean_reward" not in summary[1]

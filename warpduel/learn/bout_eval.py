@@ -277,6 +277,7 @@ class BoutEvaluator:
 
     def keep_best(self, iteration: int, value: float, metrics: dict) -> None:
         from warpduel.atomic import atomic_output
+        from warpduel.learn.rundir import strict_json
         from warpduel.players import save_player
 
         self.best_dir.mkdir(parents=True, exist_ok=True)
@@ -286,7 +287,7 @@ class BoutEvaluator:
         self.best = {"iteration": int(iteration), "score": float(value), "settings": self.score_settings(),
                      "anchors": list(self.cfg.anchors), "stats": {k: v for k, v in metrics.items()}}
         with atomic_output(self.best_dir / BEST_JSON) as tmp:
-            Path(tmp).write_text(json.dumps(self.best, indent=1) + "\n")
+            Path(tmp).write_text(json.dumps(strict_json(self.best), indent=1, allow_nan=False) + "\n")
 
 
 def read_best(best_dir: Path) -> dict | None:

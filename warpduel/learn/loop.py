@@ -3,6 +3,7 @@ log, report progress, and keep a checkpoint when the user presses Ctrl-C."""
 
 from __future__ import annotations
 
+import math
 import time
 from pathlib import Path
 from typing import Callable
@@ -32,12 +33,19 @@ def start_or_resume(trainer, run, latest: Path, resume: bool, cfg) -> tuple[floa
         if run is not None:
             last = run.truncate_metrics(trainer.iteration)
             # a campaign store keeps every 10th row: count the iterations after the last one kept
-            logged = int(last.get("iteration", 0)) if "samples" in last else 0
-            samples = last.get("samples", 0.0) + (trainer.iteration - logged) * trainer.samples_per_iter
-            return float(last.get("train_time_s", 0.0)), float(samples)
+            counted = _defined(last.get("samples"))
+            logged = int(last.get("iteration", 0)) if counted else 0
+            samples = (last["samples"] if counted else 0.0) + (trainer.iteration - logged) * trainer.samples_per_iter
+            spent = last.get("train_time_s")
+            return float(spent if _defined(spent) else 0.0), float(samples)
     elif run is not None:
         run.write_config(cfg)
     return 0.0, 0.0
+
+
+def _defined(v) -> bool:
+    """A logged number: null (strict JSON's undefined) and an older log's NaN are not."""
+    return isinstance(v, (int, float)) and math.isfinite(v)
 
 
 def run_iterations(trainer, *, total: int, samples_per_iter: int, checkpoint_every: int, device: torch.device,

@@ -104,9 +104,9 @@ class RunDir:
         return target
 
     def log(self, iteration: int, metrics: dict[str, float]) -> None:
-        row = {"iteration": int(iteration), **{k: _plain(v) for k, v in metrics.items()}}
+        row = {"iteration": int(iteration), **{k: strict_json(_plain(v)) for k, v in metrics.items()}}
         with open(self.path / "metrics.jsonl", "a") as f:
-            f.write(json.dumps(row) + "\n")
+            f.write(json.dumps(row, allow_nan=False) + "\n")
         if self._writer is not None:
             for k, v in row.items():
                 if k != "iteration" and isinstance(v, (int, float)) and math.isfinite(v):
@@ -178,6 +178,19 @@ def _has_rows(path: Path) -> bool:
 def _plain(v):
     if hasattr(v, "item"):
         return v.item()
+    return v
+
+
+def strict_json(v):
+    """``v`` with every NaN / infinity as None: strict JSON writes an undefined value as null (a
+    bare NaN, Python's default, is refused by other languages' parsers). Readers take null, and the
+    NaN of older files, as "undefined"."""
+    if isinstance(v, float) and not math.isfinite(v):
+        return None
+    if isinstance(v, dict):
+        return {k: strict_json(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [strict_json(x) for x in v]
     return v
 
 
