@@ -209,3 +209,14 @@ def test_resume_with_fewer_iterations_than_done_is_refused(run, clip_file, tmp_p
     with pytest.raises(WarpduelError, match="--iterations 2 is fewer than the 3 this run has done"):
         pretrain(_cfg(clip_file, 2), copy, resume=True)
     assert pretrain(_cfg(clip_file, 4), copy, resume=True).iterations == 4
+
+
+def test_keep_decoder_with_its_arguments_swapped_says_which_is_which(run, tmp_path):
+    """The pretrain run given first (where the transfer run goes) read as an unknown key 'motion'."""
+    from warpduel.campaign import keep_decoder
+
+    with pytest.raises(WarpduelError, match="a pretrain run, not a transfer run") as e:
+        keep_decoder(run, tmp_path / "transfer")
+    assert "the first argument is the transfer run" in str(e.value) and "\n" not in str(e.value)
+    assert not (run / "decoder_source.pt").exists()
+

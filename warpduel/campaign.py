@@ -161,12 +161,18 @@ def keep_decoder(run_dir: str | Path, pretrain: str | Path, force: bool = False)
     do not fit the checkpoint."""
     import torch
 
+    from warpduel.config import read_toml
     from warpduel.players import check_decoder, check_legacy_settings, read_decoder, resolve_decoder
     from warpduel.transfer import STARTING_DECODER, config_from_toml, physics_of_decoder
 
     run = Path(run_dir)
     if not (run / "config.toml").is_file():
         raise WarpduelError(f"{run}: not a transfer run directory (no config.toml)")
+    # the two arguments swapped: a pretrain run's config would fail below as an unknown key
+    if {"imitation", "motion"} & set(read_toml(run / "config.toml")):
+        raise WarpduelError(f"{run}: a pretrain run, not a transfer run (the first argument is the transfer run "
+                            f"to give a decoder, the second the pretrain run it comes from)",
+                            hint=f"warpduel campaign keep-decoder TRANSFER_RUN {run}")
     if (run / STARTING_DECODER).is_file() and not force:
         raise WarpduelError(f"{run} already keeps the decoder it started from ({STARTING_DECODER})",
                             hint="--force replaces it (its provenance is then lost)")
