@@ -220,3 +220,10 @@ def test_keep_decoder_with_its_arguments_swapped_says_which_is_which(run, tmp_pa
     assert "the first argument is the transfer run" in str(e.value) and "\n" not in str(e.value)
     assert not (run / "decoder_source.pt").exists()
 
+
+def test_players_into_a_folder_whose_parent_is_missing_is_refused(run, tmp_path, cli):
+    """As every other -o: a typo in the path does not create a tree of folders."""
+    res = cli("campaign", "players", str(run), "-o", str(tmp_path / "nodir" / "x"))
+    assert res.returncode == 2 and "does not exist" in res.stderr and "Traceback" not in res.stderr, res.stderr
+    assert len(res.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "nodir").exists()

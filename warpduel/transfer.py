@@ -205,6 +205,11 @@ def export_players(run_dir: str | Path, dest: str | Path | None = None) -> list[
 
     run = Path(run_dir)
     ckpts = run / "checkpoints"
+    out = Path(dest) if dest is not None else ckpts
+    # as every other output: the folder may be new, the folder it goes in must exist (a typo in
+    # the path would otherwise create a tree of folders)
+    if dest is not None and not out.is_dir() and not (out.parent if str(out.parent) else Path(".")).is_dir():
+        raise WarpduelError(f"{out}: the output folder {out.parent} does not exist")
     # a DD-PPO run saves one latest per rank; every rank holds the same policies
     latest = next((p for p in (ckpts / "latest.pt", ckpts / "latest.rank0.pt") if p.is_file()), None)
     if not (run / "config.toml").is_file() or latest is None:
@@ -219,12 +224,11 @@ def export_players(run_dir: str | Path, dest: str | Path | None = None) -> list[
     decoder = read_decoder(decoder_path)
     check_decoder(cfg.sport, decoder_path, decoder)
     cfg = physics_of_decoder(cfg, decoder_path, decoder, True)
-    out = Path(dest) if dest is not None else ckpts
     if out.exists() and not out.is_dir():
         raise WarpduelError(f"{out}: a file, not a folder for the player files")
     # the sizes as `fight` builds its imitation baseline: no world needed (build_player_policy checks them)
     sport, body_dim = get(cfg.sport), decoder["decoder"]["body_dim"]
-    out.mkdir(parents=True, exist_ok=True)
+    out.mkdir(exist_ok=True)  # RUN_DIR/checkpoints exists (latest.pt is in it); DEST's parent was checked
     written = []
     for seat in seats:
         policy = build_player_policy(cfg.sport, sport.obs_dim, body_dim, sport.action_dim, decoder_path, decoder, "cpu")
