@@ -79,6 +79,16 @@ def test_plot_cli_and_errors(tmp_path, cli):
         read_metrics(run.path)
 
 
+def test_plot_reads_the_complete_rows_before_a_torn_last_one(tmp_path, cli):
+    """A kill or a full disk while a row was appended: --resume drops it, plot refused the whole run."""
+    run = _fake_run(tmp_path / "run")
+    with open(run.path / "metrics.jsonl", "a") as f:
+        f.write('{"iteration": 5, "samples')
+    assert [r["iteration"] for r in read_metrics(run.path)] == list(range(5))
+    res = cli("plot", str(run.path), "-o", str(tmp_path / "c.png"))
+    assert res.returncode == 0 and (tmp_path / "c.png").is_file(), res.stderr
+
+
 def test_learning_rate_gets_its_own_log_axis(tmp_path):
     """lr (~1e-5) next to KL (~0.1) on one linear axis would be a flat line at zero."""
     from warpduel.plot import build_figure

@@ -200,12 +200,16 @@ def read_metrics(path: str | Path) -> list[dict]:
     if not file.is_file():
         raise WarpduelError(f"{path}: no metrics.jsonl", hint="point at a run directory made by pretrain/transfer")
     rows = []
-    for n, line in enumerate(file.read_text().splitlines(), 1):
+    text = file.read_text(errors="replace")
+    lines = text.splitlines()
+    for n, line in enumerate(lines, 1):
         if not line.strip():
             continue
         try:
             rows.append(json.loads(line))
         except json.JSONDecodeError:
+            if n == len(lines) and not text.endswith("\n"):
+                break  # the last row cut short by a kill or a full disk while it was appended (as --resume drops it)
             raise WarpduelError(f"{file}:{n}: not a JSON line") from None
     if not rows:
         raise WarpduelError(f"{file}: no iterations logged yet")
