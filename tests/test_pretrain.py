@@ -248,3 +248,25 @@ def test_flags_given_beat_the_config_file_and_set_beats_both(clip_file, tmp_path
                 "--set", "seed=12").returncode == 0
     saved = tomllib.loads((tmp_path / "a" / "config.toml").read_text())
     assert (saved["iterations"], saved["worlds"], saved["seed"], saved["ppo"]["epochs"]) == (0, 4, 12, 2)
+
+
+def test_resume_from_a_corrupt_latest_falls_back_to_the_newest_readable_iter_checkpoint(clip_file, tmp_path):
+    """A torn latest.pt (a crash or a full disk) was refused although iter_N.pt lay beside it."""
+    run = tmp_path / "run"
+    pretrain(_cfg(clip_file, 3), run)
+    ckpts = run / "checkpoints"
+    data = (ckpts / "latest.pt").read_bytes()
+    (ckpts / "latest.pt").write_bytes(data[: len(data) // 2])
+    (ckpts / "iter_000003.pt").write_bytes(b"")  # the newest one torn too: the next older is taken
+    with pytest.warns(UserWarning, match="resuming from iter_000002.pt, the newest readable checkpoint") as w:
+        result = pretrain(_cfg(clip_file, 4), run, resume=True)
+    assert result.iterations == 4 and "\n" not in str(w[0].message)
+    assert [json.loads(x)["iteration"] for x in (run / "metrics.jsonl").read_text().splitlines()] == [1, 2, 3, 4]
+    # nothing readable at all: one whole sentence (torch's text was cut mid-sentence)
+    for p in ckpts.glob("*.pt"):
+        p.write_bytes(p.read_bytes()[:100])
+    with pytest.raises(WarpduelError) as e:
+        pretrain(_cfg(clip_file, 5), run, resume=True)
+    message = str(e.value)
+    assert "there is nothing to resume from" in message and "\n" not in message
+    assert "If you are seeing this error" not in message

@@ -110,6 +110,11 @@ def save_checkpoint(
     return atomic_torch_save(payload, path)
 
 
+class UnreadableCheckpoint(WarpduelError):
+    """A checkpoint file that cannot be read at all (torn, truncated, another program's): a resume
+    may fall back to an older one beside it."""
+
+
 def read_checkpoint(path: str | os.PathLike, map_location: str | torch.device = "cpu") -> dict[str, Any]:
     try:
         payload = torch.load(path, map_location=map_location, weights_only=True)
@@ -117,14 +122,15 @@ def read_checkpoint(path: str | os.PathLike, map_location: str | torch.device = 
         raise WarpduelError(f"{path}: checkpoint not found") from None
     except Exception as e:
         # torch's own text for a non-torch file is pages long and suggests weights_only=False
-        # (running arbitrary code from the file): its first line says enough
-        first = str(e).strip().splitlines()[0][:160] if str(e).strip() else ""
+        # (running arbitrary code from the file): its first sentence says enough (whole: a cut
+        # one reads as a message that was lost)
+        first = str(e).strip().splitlines()[0].split(". ")[0].rstrip(".") if str(e).strip() else ""
         if "Weights only load failed" in first:
             first = "it holds Python objects besides tensors; loading those could run code, so they are refused"
-        raise WarpduelError(f"{path}: not a readable checkpoint ({type(e).__name__}{': ' + first if first else ''})",
-                            hint="a truncated copy or another program's file?") from None
+        raise UnreadableCheckpoint(f"{path}: not a readable checkpoint ({type(e).__name__}{': ' + first if first else ''})",
+                                   hint="a truncated copy or another program's file?") from None
     if not isinstance(payload, dict) or payload.get("format") != FORMAT:
-        raise WarpduelError(f"{path}: not a warpduel checkpoint")
+        raise UnreadableCheckpoint(f"{path}: not a warpduel checkpoint")
     return payload
 
 

@@ -24,9 +24,7 @@ def start_or_resume(trainer, run, latest: Path, resume: bool, cfg) -> tuple[floa
     ``train_time_s`` and ``samples`` keep counting across resumed runs (whose rollout length may
     have changed on resume)."""
     if resume:
-        if not latest.is_file():
-            raise WarpduelError(f"{latest}: no checkpoint to resume from")
-        trainer.load(latest)
+        _load_newest_readable(trainer, latest)
         if trainer.iteration > cfg.iterations:
             raise WarpduelError(f"--iterations {cfg.iterations} is fewer than the {trainer.iteration} this run has done",
                                 hint=f"--iterations is the run's total: e.g. --iterations {trainer.iteration + 100}")
@@ -41,6 +39,40 @@ def start_or_resume(trainer, run, latest: Path, resume: bool, cfg) -> tuple[floa
     elif run is not None:
         run.write_config(cfg)
     return 0.0, 0.0
+
+
+def _load_newest_readable(trainer, latest: Path) -> None:
+    """Load ``latest``; if it cannot be read (torn by a crash or a full disk), the newest readable
+    ``iter_N.pt`` beside it, saying so: the run goes on from there instead of being refused.
+    (DD-PPO's ``latest.rank{r}.pt`` has no per-rank fallback: iter_N.pt holds rank 0's state.)"""
+    import warnings
+
+    from warpduel.learn.checkpoint import UnreadableCheckpoint
+
+    fallbacks = sorted(latest.parent.glob("iter_*.pt"), reverse=True) if latest.name == "latest.pt" else []
+    if not latest.is_file() and not fallbacks:
+        raise WarpduelError(f"{latest}: no checkpoint to resume from",
+                            hint="start the run again without --resume")
+    problem = "is missing"
+    if latest.is_file():
+        try:
+            trainer.load(latest)
+            return
+        except UnreadableCheckpoint as e:
+            if not fallbacks:
+                raise
+            problem = f"is not readable ({e.message.split(': ', 1)[-1]})"
+    for older in fallbacks:
+        try:
+            trainer.load(older)
+        except UnreadableCheckpoint:
+            continue
+        warnings.warn(f"{latest} {problem}; resuming from {older.name}, the newest readable checkpoint "
+                      f"(iteration {trainer.iteration})", stacklevel=3)
+        return
+    raise WarpduelError(f"{latest} {problem}, and none of the {len(fallbacks)} iter_N.pt checkpoints beside it "
+                        "can be read either; there is nothing to resume from",
+                        hint="start the run again without --resume in another --run-dir")
 
 
 def _defined(v) -> bool:
