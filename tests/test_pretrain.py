@@ -270,3 +270,41 @@ def test_resume_from_a_corrupt_latest_falls_back_to_the_newest_readable_iter_che
     message = str(e.value)
     assert "there is nothing to resume from" in message and "\n" not in message
     assert "If you are seeing this error" not in message
+
+
+def test_a_stop_between_a_row_and_its_checkpoint_leaves_no_gap(clip_file, tmp_path, monkeypatch):
+    """The checkpoint was saved before its metrics row: a kill between them left rows 1, 2, 4, 5, 6.
+    Now the row comes first; a disk that fills at iteration 2's checkpoint leaves row 2 past
+    checkpoint 1, and --resume drops it (saying so) and trains iteration 2 again."""
+    import errno
+
+    import warpduel.learn.checkpoint as checkpoint
+
+    run = tmp_path / "run"
+    real_save = torch.save
+
+    def full_disk_at_iteration_2(obj, f, *a, **k):
+        if isinstance(obj, dict) and obj.get("iteration") == 2:
+            raise OSError(errno.ENOSPC, "No space left on device")
+        return real_save(obj, f, *a, **k)
+
+    monkeypatch.setattr(checkpoint.torch, "save", full_disk_at_iteration_2)
+    with pytest.raises(WarpduelError, match="No space left on device"):
+        pretrain(_cfg(clip_file, 3), run)
+    monkeypatch.setattr(checkpoint.torch, "save", real_save)
+    assert [json.loads(x)["iteration"] for x in (run / "metrics.jsonl").read_text().splitlines()] == [1, 2]
+    assert torch.load(run / "checkpoints" / "latest.pt", weights_only=True)["iteration"] == 1
+    with pytest.warns(UserWarning, match="dropped 1 row\\(s\\) after iteration 1, the checkpoint's"):
+        pretrain(_cfg(clip_file, 3), run, resume=True)
+    assert [json.loads(x)["iteration"] for x in (run / "metrics.jsonl").read_text().splitlines()] == [1, 2, 3]
+
+
+def test_resume_reports_a_checkpoint_whose_row_is_missing(clip_file, tmp_path):
+    """A run written before rows came first, killed between its checkpoint and the row: one line."""
+    run = tmp_path / "run"
+    pretrain(_cfg(clip_file, 3), run)
+    rows = (run / "metrics.jsonl").read_text().splitlines()
+    (run / "metrics.jsonl").write_text("".join(r + "\n" for r in rows[:1]))
+    with pytest.warns(UserWarning, match="no row for iteration 2–3 of the checkpoint") as w:
+        pretrain(_cfg(clip_file, 4), run, resume=True)
+    assert not any("\n" in str(x.message) for x in w)

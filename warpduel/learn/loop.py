@@ -24,12 +24,23 @@ def start_or_resume(trainer, run, latest: Path, resume: bool, cfg) -> tuple[floa
     ``train_time_s`` and ``samples`` keep counting across resumed runs (whose rollout length may
     have changed on resume)."""
     if resume:
-        _load_newest_readable(trainer, latest)
+        loaded = _load_newest_readable(trainer, latest)
         if trainer.iteration > cfg.iterations:
             raise WarpduelError(f"--iterations {cfg.iterations} is fewer than the {trainer.iteration} this run has done",
                                 hint=f"--iterations is the run's total: e.g. --iterations {trainer.iteration + 100}")
         if run is not None:
             last = run.truncate_metrics(trainer.iteration)
+            # a checkpoint without its row (a run before rows were written first, killed between
+            # them): say so, as the log then has a gap; a campaign store's log may be thinned on purpose
+            from warpduel.learn.checkpoint import is_compact
+
+            if last and int(last.get("iteration", 0)) < trainer.iteration and not is_compact(loaded):
+                import warnings
+
+                first = int(last["iteration"]) + 1
+                span = f"{first}" if first == trainer.iteration else f"{first}–{trainer.iteration}"
+                warnings.warn(f"{run.path / 'metrics.jsonl'}: no row for iteration {span} of the checkpoint "
+                              "(stopped between the checkpoint and its row); the log has a gap there", stacklevel=2)
             # a campaign store keeps every 10th row: count the iterations after the last one kept
             counted = _defined(last.get("samples"))
             logged = int(last.get("iteration", 0)) if counted else 0
@@ -41,7 +52,7 @@ def start_or_resume(trainer, run, latest: Path, resume: bool, cfg) -> tuple[floa
     return 0.0, 0.0
 
 
-def _load_newest_readable(trainer, latest: Path) -> None:
+def _load_newest_readable(trainer, latest: Path) -> Path:
     """Load ``latest``; if it cannot be read (torn by a crash or a full disk), the newest readable
     ``iter_N.pt`` beside it, saying so: the run goes on from there instead of being refused.
     (DD-PPO's ``latest.rank{r}.pt`` has no per-rank fallback: iter_N.pt holds rank 0's state.)"""
@@ -57,7 +68,7 @@ def _load_newest_readable(trainer, latest: Path) -> None:
     if latest.is_file():
         try:
             trainer.load(latest)
-            return
+            return latest
         except UnreadableCheckpoint as e:
             if not fallbacks:
                 raise
@@ -69,7 +80,7 @@ def _load_newest_readable(trainer, latest: Path) -> None:
             continue
         warnings.warn(f"{latest} {problem}; resuming from {older.name}, the newest readable checkpoint "
                       f"(iteration {trainer.iteration})", stacklevel=3)
-        return
+        return older
     raise WarpduelError(f"{latest} {problem}, and none of the {len(fallbacks)} iter_N.pt checkpoints beside it "
                         "can be read either; there is nothing to resume from",
                         hint="start the run again without --resume in another --run-dir")
@@ -93,7 +104,8 @@ def run_iterations(trainer, *, total: int, samples_per_iter: int, checkpoint_eve
     ``save_latest`` runs on every rank (each keeps its own exploration state); ``save_extra``,
     ``log``, ``on_iteration`` and ``evaluate`` are given only on rank 0 (pass no-ops / None
     elsewhere). ``evaluate(iteration, metrics)`` may add to the row before it is logged; it runs
-    after the checkpoint, so it sees the players that checkpoint saved."""
+    after the waiting samples are learnt from, so it sees the players the checkpoint then saves.
+    The row is logged before the checkpoint it describes."""
     from warpduel.learn.signals import deferred_stop
 
     metrics: dict = {}
@@ -117,15 +129,22 @@ def run_iterations(trainer, *, total: int, samples_per_iter: int, checkpoint_eve
                 late = time_limit_s is not None and time.perf_counter() - start > time_limit_s
                 halt = _ranks_agree_out_of_time(trainer.comm, late or stop.requested, device) \
                     if time_limit_s is not None or trainer.comm.world_size > 1 or stop.requested else False
-                if trainer.iteration % checkpoint_every == 0 or trainer.iteration == total or halt:
-                    whole = False  # a save may train (ppo.overlap_update learns from the waiting samples first)
-                    save_latest()
-                    save_extra()
+                checkpoint = trainer.iteration % checkpoint_every == 0 or trainer.iteration == total or halt
+                if checkpoint:
+                    whole = False  # a save trains first (ppo.overlap_update learns from the waiting samples)
+                    trainer.flush()  # so that the evaluation sees the players the checkpoint saves
                     whole = True
                 if evaluate is not None:
                     evaluate(trainer.iteration, metrics)
+                # the row before its checkpoint: a kill between them leaves a row past the
+                # checkpoint, which --resume drops (and recomputes), never a checkpoint without its row
                 if log is not None:
                     log(trainer.iteration, metrics)
+                if checkpoint:
+                    whole = False
+                    save_latest()
+                    save_extra()
+                    whole = True
                 if on_iteration is not None:
                     on_iteration(trainer.iteration, metrics)
                 if halt:

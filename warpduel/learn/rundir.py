@@ -121,7 +121,7 @@ class RunDir:
         path = self.path / "metrics.jsonl"
         if not path.exists():
             return {}
-        rows, torn = [], 0
+        rows, torn, past = [], 0, 0
         for line in path.read_text(errors="replace").splitlines():
             if not line.strip():
                 continue
@@ -133,11 +133,16 @@ class RunDir:
                 continue
             if keep:
                 rows.append(line)
-        if torn:
-            import warnings
+            else:
+                past += 1
+        import warnings
 
+        if torn:
             warnings.warn(f"{path}: dropped {torn} unreadable row(s) (a write cut short); the checkpoint is intact",
                           stacklevel=2)
+        if past:  # rows are written before their checkpoint: a stop between them leaves rows past it
+            warnings.warn(f"{path}: dropped {past} row(s) after iteration {last_iteration}, the checkpoint's; "
+                          "those iterations are trained again", stacklevel=2)
         with atomic_output(path) as tmp:
             Path(tmp).write_text("".join(r + "\n" for r in rows))
         return json.loads(rows[-1]) if rows else {}

@@ -219,11 +219,15 @@ class SelfPlayTrainer:
             parts.update(learner.overlap_parts(f"_{name}"))
         return parts
 
-    def save(self, path, config: dict[str, Any] | None = None):
-        for i, learner in enumerate(self.learners):  # overlapped: nothing stays pending in a checkpoint
+    def flush(self) -> None:
+        """Learn from the samples still waiting (overlapped updates), so that a checkpoint holds none."""
+        for i, learner in enumerate(self.learners):
             if learner.pipeline is not None and learner.pipeline.waiting:
                 tag = learner.pipeline.tag
                 learner.flush(*self._update_steps(i, tag))["decoder_frozen"] = float(self.schedule.phase(tag) == "enc-only")
+
+    def save(self, path, config: dict[str, Any] | None = None):
+        self.flush()  # overlapped: nothing stays pending in a checkpoint
         return save_checkpoint(path, self.parts(), iteration=self.iteration, config=config)
 
     def load(self, path) -> dict[str, Any]:
