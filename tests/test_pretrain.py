@@ -308,3 +308,36 @@ def test_resume_reports_a_checkpoint_whose_row_is_missing(clip_file, tmp_path):
     with pytest.warns(UserWarning, match="no row for iteration 2–3 of the checkpoint") as w:
         pretrain(_cfg(clip_file, 4), run, resume=True)
     assert not any("\n" in str(x.message) for x in w)
+
+
+def _full_disk_at_the_first_checkpoint(monkeypatch):
+    import errno
+
+    import warpduel.learn.checkpoint as checkpoint
+
+    real_save = torch.save
+
+    def save(obj, f, *a, **k):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(checkpoint.torch, "save", save)
+    return lambda: monkeypatch.setattr(checkpoint.torch, "save", real_save)
+
+
+def test_a_run_stopped_before_its_first_checkpoint_is_reusable(clip_file, tmp_path, monkeypatch, cli):
+    """Killed (kill -9, a double Ctrl-C, a full disk) after its first rows, before its first
+    checkpoint: neither a fresh start nor --resume took the folder."""
+    run = tmp_path / "run"
+    restore = _full_disk_at_the_first_checkpoint(monkeypatch)
+    with pytest.raises(WarpduelError, match="No space left on device"):
+        pretrain(_cfg(clip_file, 2), run)
+    restore()
+    assert (run / "metrics.jsonl").read_text().strip() and not list((run / "checkpoints").glob("*.pt"))
+    args = tiny_pretrain_args(run, clip_file, 1)
+    resumed = cli(*args, "--resume")
+    assert resumed.returncode == 2 and "nothing to resume" in resumed.stderr, resumed.stderr
+    assert "without --resume" in resumed.stderr and len(resumed.stderr.strip().splitlines()) == 1
+    fresh = cli(*args)  # the command the refusal suggests
+    assert fresh.returncode == 0, fresh.stderr
+    assert torch.load(run / "checkpoints" / "latest.pt", weights_only=True)["iteration"] == 1
+

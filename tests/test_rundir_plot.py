@@ -33,6 +33,9 @@ def test_rundir_writes_config_metrics_and_events(tmp_path):
 
 def test_rundir_refuses_to_overwrite_and_resume_needs_a_run(tmp_path):
     _fake_run(tmp_path / "run")
+    RunDir(tmp_path / "run", tensorboard=False).close()  # rows but no checkpoint: nothing to keep, reused
+    _fake_run(tmp_path / "run")
+    (tmp_path / "run" / "checkpoints" / "latest.pt").write_bytes(b"saved")
     with pytest.raises(WarpduelError, match="already holds a run"):
         RunDir(tmp_path / "run", tensorboard=False)
     with pytest.raises(WarpduelError, match="nothing to resume"):

@@ -68,11 +68,17 @@ class RunDir:
                 raise WarpduelError(f"{path}: nothing to resume (no config.toml)",
                                     hint="drop --resume to start a new run")
             if RunDir.is_unstarted(path):
-                raise WarpduelError(f"{path}: the run stopped before its first checkpoint; nothing was saved",
-                                    hint="start it again without --resume")
+                raise WarpduelError(f"{path}: nothing to resume: the run stopped before its first checkpoint, "
+                                    "so nothing was saved",
+                                    hint=f"run the same command without --resume: it starts afresh in {path}")
         elif path.exists() and not path.is_dir():
             raise WarpduelError(f"{path}: a file, not a run directory", hint="choose another --run-dir")
-        elif path.exists() and any(path.iterdir()) and not RunDir.is_unstarted(path):
+        elif RunDir.is_unstarted(path):
+            holder = _lock_holder(path)
+            if holder is not None:  # a run still starting (before its first checkpoint) is not ours to clear
+                raise WarpduelError(f"{path}: run directory is in use by {holder}",
+                                    hint="wait for it to finish, or stop it, or choose another --run-dir")
+        elif path.exists() and any(path.iterdir()):
             if not (path / ".lock").exists() and not (path / "checkpoints").is_dir():
                 raise WarpduelError(f"{path}: holds files no run wrote ({', '.join(sorted(p.name for p in path.iterdir())[:4])})",
                                     hint="a run needs a new or empty --run-dir (--config may point into it)")
@@ -85,15 +91,17 @@ class RunDir:
         and a run did write it (its lock file): a user's own config.toml there is not ours to delete."""
         ours = {".lock", "config.toml", "metrics.jsonl", "warm_start.jsonl", "tb", "checkpoints", "decoder_source.pt"}
         names = {p.name for p in path.iterdir()} if path.is_dir() else None
-        if names is None or not {n for n in names if not (n.startswith(".") and n.endswith(".tmp"))} <= ours:
+        if names is None or not {n for n in names if not _is_temporary(n)} <= ours:
             return False
         if ".lock" not in names:
             return False
         ckpts = path / "checkpoints"
         # an evaluation's best players (transfer's eval.keep_best) can come before the first
-        # checkpoint: without one the run cannot resume, so they do not make it a started run
-        saved = ckpts.is_dir() and any(p.name != BEST_PLAYERS for p in ckpts.iterdir())
-        return not saved and not _has_rows(path / "metrics.jsonl")
+        # checkpoint, and so can metrics rows (every iteration logs one, checkpoints come every
+        # checkpoint_every) and the temporary file of a checkpoint cut short: without a checkpoint
+        # the run cannot resume, so none of them makes it a started run
+        saved = ckpts.is_dir() and any(p.name != BEST_PLAYERS and not _is_temporary(p.name) for p in ckpts.iterdir())
+        return not saved
 
     def write_config(self, cfg: Any) -> Path:
         from warpduel.atomic import atomic_output
@@ -176,8 +184,26 @@ def _lock_run(path: Path):
     return f
 
 
-def _has_rows(path: Path) -> bool:
-    return path.is_file() and path.stat().st_size > 0
+def _is_temporary(name: str) -> bool:
+    """warpduel.atomic's temporary sibling of a file being written (``.NAME.XXXX.tmp``)."""
+    return name.startswith(".") and name.endswith(".tmp")
+
+
+def _lock_holder(path: Path) -> str | None:
+    """Who holds the run's lock now (None: nobody); takes nothing."""
+    import fcntl
+
+    try:
+        f = open(path / ".lock")
+    except OSError:
+        return None
+    with f:
+        try:
+            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            return f.read().strip() or "another process"
+        fcntl.flock(f, fcntl.LOCK_UN)
+    return None
 
 
 def _plain(v):
