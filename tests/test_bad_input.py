@@ -160,6 +160,8 @@ def test_the_installed_console_script_gives_a_usage_error_in_one_message(tmp_pat
      "--seconds must be a number of seconds"),
     (["track", "assets/policies/fencing_imitation.pt", "--device", "cpu", "--worlds", "100000000"],
      "--worlds must be between"),
+    (["pretrain", "--device", "cpu", "--worlds", "1", "--set", "policy.action_std=-1"],
+     "policy.action_std must be positive"),
     (["pretrain", "--device", "cpu", "--set", "sim.njmax=0"], "sim.njmax must be a whole number of at least 1"),
     (["pretrain", "--device", "cpu", "--set", "sim.nconmax=-5"], "sim.nconmax must be a whole number of at least 1"),
     (["pretrain", "--device", "cpu", "--set", "sim.ls_iterations=0"], "sim.ls_iterations must be a whole number"),

@@ -341,3 +341,24 @@ def test_a_run_stopped_before_its_first_checkpoint_is_reusable(clip_file, tmp_pa
     assert fresh.returncode == 0, fresh.stderr
     assert torch.load(run / "checkpoints" / "latest.pt", weights_only=True)["iteration"] == 1
 
+
+def test_a_run_in_use_is_refused_before_its_worlds_are_built(clip_file, tmp_path):
+    """A second --resume waited ~12 s building worlds before the lock refused it: here the clips
+    it would load first are gone, so only a lock taken before the worlds names the holder."""
+    import shutil
+
+    from warpduel.learn.rundir import _lock_run
+
+    clips = tmp_path / "clips.npz"
+    shutil.copy(clip_file, clips)
+    run = tmp_path / "run"
+    pretrain(_cfg(clips, 1), run)
+    clips.unlink()
+    holder = _lock_run(run)  # a run resumed there is training
+    try:
+        with pytest.raises(WarpduelError, match="in use by pid"):
+            pretrain(_cfg(clips, 2), run, resume=True)
+    finally:
+        holder.close()
+    with pytest.raises(WarpduelError, match="clips.npz"):  # free again: now it gets as far as the clips
+        pretrain(_cfg(clips, 2), run, resume=True)

@@ -55,6 +55,8 @@ class PretrainConfig:
         if self.worlds < 1 or self.iterations < 0 or self.checkpoint_every < 1:
             raise WarpduelError("worlds and checkpoint_every must be positive, iterations non-negative")
         self.sim.validate()
+        if self.policy is not None:  # resolved: before any world is built, not when the policy is
+            self.policy.validate()
         self.ppo.validate()
         self.warm_start.validate()
         self.imitation.validate()

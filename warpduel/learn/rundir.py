@@ -43,14 +43,18 @@ def config_to_dict(cfg: Any) -> Any:
 class RunDir:
     """Create a fresh run directory, or reopen one to resume (metrics are appended)."""
 
-    def __init__(self, path: str | Path, resume: bool = False, tensorboard: bool = True):
+    def __init__(self, path: str | Path, resume: bool = False, tensorboard: bool = True, lock=None):
+        """``lock``: the directory's lock, taken already by :func:`_lock_run` (before building worlds)."""
         self.path = Path(path)
         self.checkpoints = self.path / "checkpoints"
-        self.check(self.path, resume)
+        if lock is None:
+            self.check(self.path, resume)
         if not resume and self.path.is_dir() and self.is_unstarted(self.path):
-            shutil.rmtree(self.path)  # an earlier start that saved nothing
+            for p in self.path.iterdir():  # an earlier start that saved nothing (the lock file stays: ours now)
+                if p.name != ".lock" or lock is None:
+                    shutil.rmtree(p) if p.is_dir() else p.unlink()
         self.checkpoints.mkdir(parents=True, exist_ok=True)
-        self._lock = _lock_run(self.path)
+        self._lock = lock if lock is not None else _lock_run(self.path)
         self._writer = None
         if tensorboard:
             from torch.utils.tensorboard import SummaryWriter

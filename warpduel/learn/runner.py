@@ -29,7 +29,7 @@ import torch
 
 from warpduel.errors import WarpduelError
 from warpduel.learn.loop import latest_checkpoint, run_iterations, start_or_resume
-from warpduel.learn.rundir import RunDir, config_to_dict
+from warpduel.learn.rundir import RunDir, _lock_run, config_to_dict
 
 
 # What a resumed run may change: how it learns from here on, not what it simulates or the shape
@@ -114,6 +114,10 @@ class Runner:
 
             cpu_threads.configure(cfg.sim.cpu_threads or max(1, cpu_threads.available_cores() // self.ctx.world_size))
         RunDir.check(self.run_path, resume)
+        # the lock before the worlds are built (they take seconds to minutes): a second --resume of
+        # a run in use is refused at once. A new directory is made only once the worlds are built.
+        self._made_lock = not (self.run_path / ".lock").exists()
+        self._lock = _lock_run(self.run_path) if self.is_main and self.run_path.is_dir() else None
         self.seed = rank_seed(cfg.seed, self.ctx.rank)
         seed_everything(self.seed)
         self.run: RunDir | None = None
@@ -134,7 +138,7 @@ class Runner:
         """``write_extra(run_path)`` runs on rank 0 once the directory is open, before the other
         ranks go on (files of the stage's own, e.g. the decoder a transfer starts from)."""
         if self.is_main:
-            self.run = RunDir(self.run_path, resume=self.resume, tensorboard=True)
+            self.run = RunDir(self.run_path, resume=self.resume, tensorboard=True, lock=self._lock)
             if self.resume:
                 self.run.write_config(self.cfg)  # settings changed on resume hold for the next one too
             write_extra(self.run_path)
@@ -176,3 +180,8 @@ class Runner:
     def __exit__(self, *exc) -> None:
         if self.run is not None:
             self.run.close()
+        elif self._lock is not None and not self._lock.closed:
+            # stopped before the directory was opened: leave it as it was
+            if self._made_lock:
+                (self.run_path / ".lock").unlink(missing_ok=True)
+            self._lock.close()
