@@ -160,6 +160,14 @@ def test_the_installed_console_script_gives_a_usage_error_in_one_message(tmp_pat
      "--seconds must be a number of seconds"),
     (["track", "assets/policies/fencing_imitation.pt", "--device", "cpu", "--worlds", "100000000"],
      "--worlds must be between"),
+    (["pretrain", "--device", "cpu", "--worlds", "1", "--set", "policy.action_std=-1"],
+     "policy.action_std must be positive"),
+    (["pretrain", "--device", "cpu", "--set", "sim.njmax=0"], "sim.njmax must be a whole number of at least 1"),
+    (["pretrain", "--device", "cpu", "--set", "sim.nconmax=-5"], "sim.nconmax must be a whole number of at least 1"),
+    (["pretrain", "--device", "cpu", "--set", "sim.ls_iterations=0"], "sim.ls_iterations must be a whole number"),
+    (["transfer", "--device", "cpu", "--from", "assets/policies/boxing_imitation.pt", "--set", "sim.iterations=-1"],
+     "sim.iterations must be a whole number of at least 1"),
+    (["bench", "--device", "cpu", "--set", "sim.njmax=-1"], "sim.njmax must be a whole number"),
 ])
 def test_bad_numbers_types_and_files_of_settings_are_refused_before_the_work(args, says, tmp_path, cli):
     (tmp_path / "latin1.toml").write_bytes("# r\xe9glages\n".encode("latin-1"))
@@ -181,3 +189,26 @@ def test_outputs_that_could_not_be_written_are_refused_before_the_work(args, say
     out = cli(*[a.format(tmp=tmp_path) for a in args], cwd=REPO)
     assert out.returncode == 2 and says in out.stderr and "Traceback" not in out.stderr, out.stderr[-400:]
     assert not (tmp_path / "clips.txt").exists()
+
+
+@pytest.mark.parametrize("old, new, says", [
+    ("float physics:mass = 5", "float physics:mass = nan", "has mass nan"),
+    ("float physics:mass = 5", "float physics:mass = -2", "has mass -2"),
+    ("float physics:mass = 8", "float physics:mass = 8\n        float3 physics:diagonalInertia = (0.1, nan, 0.1)",
+     "has diagonal inertia"),
+    ("float physics:mass = 8", "float physics:mass = 8\n        float3 physics:diagonalInertia = (0.1, -0.1, 0.1)",
+     "has diagonal inertia"),
+])
+def test_a_character_mass_or_inertia_that_is_nan_or_negative_is_refused(old, new, says, tmp_path, cli):
+    """Such a character reached Newton (a warning) and a bout ran with exit 0."""
+    path = _edited(tmp_path, old, new, 1)
+    with pytest.raises(AssetError, match=says):
+        inspect_character(path)
+    res = cli("bench", "--character", str(path), "--worlds", "1", "--steps", "1", "--device", "cpu")
+    lines = [line for line in res.stderr.strip().splitlines() if line.strip()]
+    assert res.returncode == 2 and len(lines) == 1 and says in lines[0], res.stderr
+
+
+def test_a_character_that_leaves_its_mass_to_density_is_accepted(tmp_path):
+    path = _edited(tmp_path, "float physics:mass = 5", "float physics:mass = 0", 1)
+    assert inspect_character(path).mass > 0

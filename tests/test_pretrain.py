@@ -248,3 +248,117 @@ def test_flags_given_beat_the_config_file_and_set_beats_both(clip_file, tmp_path
                 "--set", "seed=12").returncode == 0
     saved = tomllib.loads((tmp_path / "a" / "config.toml").read_text())
     assert (saved["iterations"], saved["worlds"], saved["seed"], saved["ppo"]["epochs"]) == (0, 4, 12, 2)
+
+
+def test_resume_from_a_corrupt_latest_falls_back_to_the_newest_readable_iter_checkpoint(clip_file, tmp_path):
+    """A torn latest.pt (a crash or a full disk) was refused although iter_N.pt lay beside it."""
+    run = tmp_path / "run"
+    pretrain(_cfg(clip_file, 3), run)
+    ckpts = run / "checkpoints"
+    data = (ckpts / "latest.pt").read_bytes()
+    (ckpts / "latest.pt").write_bytes(data[: len(data) // 2])
+    (ckpts / "iter_000003.pt").write_bytes(b"")  # the newest one torn too: the next older is taken
+    with pytest.warns(UserWarning, match="resuming from iter_000002.pt, the newest readable checkpoint") as w:
+        result = pretrain(_cfg(clip_file, 4), run, resume=True)
+    assert result.iterations == 4 and "\n" not in str(w[0].message)
+    assert [json.loads(x)["iteration"] for x in (run / "metrics.jsonl").read_text().splitlines()] == [1, 2, 3, 4]
+    # nothing readable at all: one whole sentence (torch's text was cut mid-sentence)
+    for p in ckpts.glob("*.pt"):
+        p.write_bytes(p.read_bytes()[:100])
+    with pytest.raises(WarpduelError) as e:
+        pretrain(_cfg(clip_file, 5), run, resume=True)
+    message = str(e.value)
+    assert "there is nothing to resume from" in message and "\n" not in message
+    assert "If you are seeing this error" not in message
+
+
+def test_a_stop_between_a_row_and_its_checkpoint_leaves_no_gap(clip_file, tmp_path, monkeypatch):
+    """The checkpoint was saved before its metrics row: a kill between them left rows 1, 2, 4, 5, 6.
+    Now the row comes first; a disk that fills at iteration 2's checkpoint leaves row 2 past
+    checkpoint 1, and --resume drops it (saying so) and trains iteration 2 again."""
+    import errno
+
+    import warpduel.learn.checkpoint as checkpoint
+
+    run = tmp_path / "run"
+    real_save = torch.save
+
+    def full_disk_at_iteration_2(obj, f, *a, **k):
+        if isinstance(obj, dict) and obj.get("iteration") == 2:
+            raise OSError(errno.ENOSPC, "No space left on device")
+        return real_save(obj, f, *a, **k)
+
+    monkeypatch.setattr(checkpoint.torch, "save", full_disk_at_iteration_2)
+    with pytest.raises(WarpduelError, match="No space left on device"):
+        pretrain(_cfg(clip_file, 3), run)
+    monkeypatch.setattr(checkpoint.torch, "save", real_save)
+    assert [json.loads(x)["iteration"] for x in (run / "metrics.jsonl").read_text().splitlines()] == [1, 2]
+    assert torch.load(run / "checkpoints" / "latest.pt", weights_only=True)["iteration"] == 1
+    with pytest.warns(UserWarning, match="dropped 1 row\\(s\\) after iteration 1, the checkpoint's"):
+        pretrain(_cfg(clip_file, 3), run, resume=True)
+    assert [json.loads(x)["iteration"] for x in (run / "metrics.jsonl").read_text().splitlines()] == [1, 2, 3]
+
+
+def test_resume_reports_a_checkpoint_whose_row_is_missing(clip_file, tmp_path):
+    """A run written before rows came first, killed between its checkpoint and the row: one line."""
+    run = tmp_path / "run"
+    pretrain(_cfg(clip_file, 3), run)
+    rows = (run / "metrics.jsonl").read_text().splitlines()
+    (run / "metrics.jsonl").write_text("".join(r + "\n" for r in rows[:1]))
+    with pytest.warns(UserWarning, match="no row for iteration 2–3 of the checkpoint") as w:
+        pretrain(_cfg(clip_file, 4), run, resume=True)
+    assert not any("\n" in str(x.message) for x in w)
+
+
+def _full_disk_at_the_first_checkpoint(monkeypatch):
+    import errno
+
+    import warpduel.learn.checkpoint as checkpoint
+
+    real_save = torch.save
+
+    def save(obj, f, *a, **k):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(checkpoint.torch, "save", save)
+    return lambda: monkeypatch.setattr(checkpoint.torch, "save", real_save)
+
+
+def test_a_run_stopped_before_its_first_checkpoint_is_reusable(clip_file, tmp_path, monkeypatch, cli):
+    """Killed (kill -9, a double Ctrl-C, a full disk) after its first rows, before its first
+    checkpoint: neither a fresh start nor --resume took the folder."""
+    run = tmp_path / "run"
+    restore = _full_disk_at_the_first_checkpoint(monkeypatch)
+    with pytest.raises(WarpduelError, match="No space left on device"):
+        pretrain(_cfg(clip_file, 2), run)
+    restore()
+    assert (run / "metrics.jsonl").read_text().strip() and not list((run / "checkpoints").glob("*.pt"))
+    args = tiny_pretrain_args(run, clip_file, 1)
+    resumed = cli(*args, "--resume")
+    assert resumed.returncode == 2 and "nothing to resume" in resumed.stderr, resumed.stderr
+    assert "without --resume" in resumed.stderr and len(resumed.stderr.strip().splitlines()) == 1
+    fresh = cli(*args)  # the command the refusal suggests
+    assert fresh.returncode == 0, fresh.stderr
+    assert torch.load(run / "checkpoints" / "latest.pt", weights_only=True)["iteration"] == 1
+
+
+def test_a_run_in_use_is_refused_before_its_worlds_are_built(clip_file, tmp_path):
+    """A second --resume waited ~12 s building worlds before the lock refused it: here the clips
+    it would load first are gone, so only a lock taken before the worlds names the holder."""
+    import shutil
+
+    from warpduel.learn.rundir import _lock_run
+
+    clips = tmp_path / "clips.npz"
+    shutil.copy(clip_file, clips)
+    run = tmp_path / "run"
+    pretrain(_cfg(clips, 1), run)
+    clips.unlink()
+    holder = _lock_run(run)  # a run resumed there is training
+    try:
+        with pytest.raises(WarpduelError, match="in use by pid"):
+            pretrain(_cfg(clips, 2), run, resume=True)
+    finally:
+        holder.close()
+    with pytest.raises(WarpduelError, match="clips.npz"):  # free again: now it gets as far as the clips
+        pretrain(_cfg(clips, 2), run, resume=True)

@@ -43,14 +43,18 @@ def config_to_dict(cfg: Any) -> Any:
 class RunDir:
     """Create a fresh run directory, or reopen one to resume (metrics are appended)."""
 
-    def __init__(self, path: str | Path, resume: bool = False, tensorboard: bool = True):
+    def __init__(self, path: str | Path, resume: bool = False, tensorboard: bool = True, lock=None):
+        """``lock``: the directory's lock, taken already by :func:`_lock_run` (before building worlds)."""
         self.path = Path(path)
         self.checkpoints = self.path / "checkpoints"
-        self.check(self.path, resume)
+        if lock is None:
+            self.check(self.path, resume)
         if not resume and self.path.is_dir() and self.is_unstarted(self.path):
-            shutil.rmtree(self.path)  # an earlier start that saved nothing
+            for p in self.path.iterdir():  # an earlier start that saved nothing (the lock file stays: ours now)
+                if p.name != ".lock" or lock is None:
+                    shutil.rmtree(p) if p.is_dir() else p.unlink()
         self.checkpoints.mkdir(parents=True, exist_ok=True)
-        self._lock = _lock_run(self.path)
+        self._lock = lock if lock is not None else _lock_run(self.path)
         self._writer = None
         if tensorboard:
             from torch.utils.tensorboard import SummaryWriter
@@ -68,11 +72,17 @@ class RunDir:
                 raise WarpduelError(f"{path}: nothing to resume (no config.toml)",
                                     hint="drop --resume to start a new run")
             if RunDir.is_unstarted(path):
-                raise WarpduelError(f"{path}: the run stopped before its first checkpoint; nothing was saved",
-                                    hint="start it again without --resume")
+                raise WarpduelError(f"{path}: nothing to resume: the run stopped before its first checkpoint, "
+                                    "so nothing was saved",
+                                    hint=f"run the same command without --resume: it starts afresh in {path}")
         elif path.exists() and not path.is_dir():
             raise WarpduelError(f"{path}: a file, not a run directory", hint="choose another --run-dir")
-        elif path.exists() and any(path.iterdir()) and not RunDir.is_unstarted(path):
+        elif RunDir.is_unstarted(path):
+            holder = _lock_holder(path)
+            if holder is not None:  # a run still starting (before its first checkpoint) is not ours to clear
+                raise WarpduelError(f"{path}: run directory is in use by {holder}",
+                                    hint="wait for it to finish, or stop it, or choose another --run-dir")
+        elif path.exists() and any(path.iterdir()):
             if not (path / ".lock").exists() and not (path / "checkpoints").is_dir():
                 raise WarpduelError(f"{path}: holds files no run wrote ({', '.join(sorted(p.name for p in path.iterdir())[:4])})",
                                     hint="a run needs a new or empty --run-dir (--config may point into it)")
@@ -85,15 +95,17 @@ class RunDir:
         and a run did write it (its lock file): a user's own config.toml there is not ours to delete."""
         ours = {".lock", "config.toml", "metrics.jsonl", "warm_start.jsonl", "tb", "checkpoints", "decoder_source.pt"}
         names = {p.name for p in path.iterdir()} if path.is_dir() else None
-        if names is None or not {n for n in names if not (n.startswith(".") and n.endswith(".tmp"))} <= ours:
+        if names is None or not {n for n in names if not _is_temporary(n)} <= ours:
             return False
         if ".lock" not in names:
             return False
         ckpts = path / "checkpoints"
         # an evaluation's best players (transfer's eval.keep_best) can come before the first
-        # checkpoint: without one the run cannot resume, so they do not make it a started run
-        saved = ckpts.is_dir() and any(p.name != BEST_PLAYERS for p in ckpts.iterdir())
-        return not saved and not _has_rows(path / "metrics.jsonl")
+        # checkpoint, and so can metrics rows (every iteration logs one, checkpoints come every
+        # checkpoint_every) and the temporary file of a checkpoint cut short: without a checkpoint
+        # the run cannot resume, so none of them makes it a started run
+        saved = ckpts.is_dir() and any(p.name != BEST_PLAYERS and not _is_temporary(p.name) for p in ckpts.iterdir())
+        return not saved
 
     def write_config(self, cfg: Any) -> Path:
         from warpduel.atomic import atomic_output
@@ -104,9 +116,9 @@ class RunDir:
         return target
 
     def log(self, iteration: int, metrics: dict[str, float]) -> None:
-        row = {"iteration": int(iteration), **{k: _plain(v) for k, v in metrics.items()}}
+        row = {"iteration": int(iteration), **{k: strict_json(_plain(v)) for k, v in metrics.items()}}
         with open(self.path / "metrics.jsonl", "a") as f:
-            f.write(json.dumps(row) + "\n")
+            f.write(json.dumps(row, allow_nan=False) + "\n")
         if self._writer is not None:
             for k, v in row.items():
                 if k != "iteration" and isinstance(v, (int, float)) and math.isfinite(v):
@@ -121,7 +133,7 @@ class RunDir:
         path = self.path / "metrics.jsonl"
         if not path.exists():
             return {}
-        rows, torn = [], 0
+        rows, torn, past = [], 0, 0
         for line in path.read_text(errors="replace").splitlines():
             if not line.strip():
                 continue
@@ -133,11 +145,16 @@ class RunDir:
                 continue
             if keep:
                 rows.append(line)
-        if torn:
-            import warnings
+            else:
+                past += 1
+        import warnings
 
+        if torn:
             warnings.warn(f"{path}: dropped {torn} unreadable row(s) (a write cut short); the checkpoint is intact",
                           stacklevel=2)
+        if past:  # rows are written before their checkpoint: a stop between them leaves rows past it
+            warnings.warn(f"{path}: dropped {past} row(s) after iteration {last_iteration}, the checkpoint's; "
+                          "those iterations are trained again", stacklevel=2)
         with atomic_output(path) as tmp:
             Path(tmp).write_text("".join(r + "\n" for r in rows))
         return json.loads(rows[-1]) if rows else {}
@@ -171,13 +188,44 @@ def _lock_run(path: Path):
     return f
 
 
-def _has_rows(path: Path) -> bool:
-    return path.is_file() and path.stat().st_size > 0
+def _is_temporary(name: str) -> bool:
+    """warpduel.atomic's temporary sibling of a file being written (``.NAME.XXXX.tmp``)."""
+    return name.startswith(".") and name.endswith(".tmp")
+
+
+def _lock_holder(path: Path) -> str | None:
+    """Who holds the run's lock now (None: nobody); takes nothing."""
+    import fcntl
+
+    try:
+        f = open(path / ".lock")
+    except OSError:
+        return None
+    with f:
+        try:
+            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            return f.read().strip() or "another process"
+        fcntl.flock(f, fcntl.LOCK_UN)
+    return None
 
 
 def _plain(v):
     if hasattr(v, "item"):
         return v.item()
+    return v
+
+
+def strict_json(v):
+    """``v`` with every NaN / infinity as None: strict JSON writes an undefined value as null (a
+    bare NaN, Python's default, is refused by other languages' parsers). Readers take null, and the
+    NaN of older files, as "undefined"."""
+    if isinstance(v, float) and not math.isfinite(v):
+        return None
+    if isinstance(v, dict):
+        return {k: strict_json(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [strict_json(x) for x in v]
     return v
 
 
@@ -187,12 +235,16 @@ def read_metrics(path: str | Path) -> list[dict]:
     if not file.is_file():
         raise WarpduelError(f"{path}: no metrics.jsonl", hint="point at a run directory made by pretrain/transfer")
     rows = []
-    for n, line in enumerate(file.read_text().splitlines(), 1):
+    text = file.read_text(errors="replace")
+    lines = text.splitlines()
+    for n, line in enumerate(lines, 1):
         if not line.strip():
             continue
         try:
             rows.append(json.loads(line))
         except json.JSONDecodeError:
+            if n == len(lines) and not text.endswith("\n"):
+                break  # the last row cut short by a kill or a full disk while it was appended (as --resume drops it)
             raise WarpduelError(f"{file}:{n}: not a JSON line") from None
     if not rows:
         raise WarpduelError(f"{file}: no iterations logged yet")
