@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 
@@ -65,3 +67,40 @@ def test_fight_cli_exports_two_bvh_files(tmp_path, capsys):
     assert "bout_red.bvh" in out and "bout_blue.bvh" in out
     code, out, err = _cli(["fight", "--export", str(tmp_path / "x.bvh"), "--skeleton", "--device", "cpu"], capsys)
     assert code == 2 and "--skeleton" in err
+
+
+def test_a_bout_imports_back_as_the_motion_it_was(bout, tmp_path):
+    """The export is the character's own skeleton: read back with no joint map, nothing is retargeted
+    (no rest alignment, no lift onto the floor, no clipping at the limits the physics passed)."""
+    from warpduel.motion.inputs import load_input
+    from warpduel.motion.retarget import is_own_skeleton, read_mocap
+    from warpduel.motion.rig import forward_kinematics
+
+    for player, path in enumerate(write_bout_bvh(bout, tmp_path / "bout.bvh")):
+        loaded = load_input(path)
+        assert is_own_skeleton(read_mocap(path), loaded.rig)
+        (clip,) = loaded.clips
+        pos, rot = forward_kinematics(loaded.rig, clip.joint_q)[:2]
+        assert pos.shape[:2] == bout.body_q[:, player, :, :3].shape[:2]
+        np.testing.assert_allclose(pos, bout.body_q[:, player, :, :3], atol=1e-4)
+        dots = np.abs(np.sum(rot * bout.body_q[:, player, :, 3:7], axis=-1))
+        assert dots.min() > 1 - 1e-5
+        assert clip.info["retarget"]["ground_shift"] == 0.0
+
+
+def test_motion_commands_take_a_bout_export(tmp_path, capsys):
+    from tests.test_fight import _cli
+    from warpduel.motion.clip import load_clips
+
+    code, _, err = _cli(["fight", "--red", "random", "--blue", "random", "--duration", "0.5", "--device", "cpu",
+                         "--export", str(tmp_path / "bout.bvh")], capsys)
+    assert code == 0, err
+    code, out, err = _cli(["motion", "inspect", str(tmp_path / "bout_blue.bvh"), "--json"], capsys)
+    assert code == 0, err
+    (row,) = [json.loads(line) for line in out.splitlines() if line.startswith("{")]
+    assert row["frames"] == 16 and row["joints"] == 20
+    code, out, err = _cli(["motion", "import", str(tmp_path / "bout_red.bvh"), "-o", str(tmp_path / "clips.npz")],
+                          capsys)
+    assert code == 0, err
+    (clip,) = load_clips(tmp_path / "clips.npz")
+    assert clip.num_frames == 16  # 0.5 s at 30 Hz, both ends

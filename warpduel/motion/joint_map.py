@@ -118,7 +118,8 @@ def resolve_joint_map(
                                   hint=f"its joints: {', '.join(source_names)}")
             out[link] = found
             continue
-        for cand in BUILTIN_JOINT_MAP.get(link, ()):
+        # then the link's own name: warpduel's BVH export names each joint after the link it moves
+        for cand in (*BUILTIN_JOINT_MAP.get(link, ()), link):
             found = cand if cand in source_names else by_key.get(_key(cand))
             if found is not None:
                 out[link] = found

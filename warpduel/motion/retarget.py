@@ -18,6 +18,10 @@ Pipeline (each step one function below):
    ``local = G_parent^-1 G_child`` and the joint's XYZ angles (euler.py: continuous, unwrapped,
    gimbal-safe).
 4. **Limits**: angles clipped to the character's joint limits, reported per joint.
+
+The character's own skeleton (warpduel's BVH export of a bout: :func:`is_own_skeleton`) needs none of
+steps 3–5: its joints' global rotations are the links' world rotations, its root stands where the
+physics put it, and its angles are kept as simulated (reported, not clipped, where they pass a limit).
 5. **Root**: source root position scaled by the leg-length ratio (character / source); then the
    clip is lifted so the lowest point of the character's foot boxes over the clip is at
    ``ground_clearance`` (FK of the character, not of the source; a low percentile of the
@@ -292,6 +296,23 @@ def joint_rotations(rig: CharacterRig, g: np.ndarray) -> np.ndarray:
     return quat_mul(quat_mul(quat_conj(rig.parent_rot[links]), local), rig.child_rot[links])
 
 
+def is_own_skeleton(mocap: Mocap, rig: CharacterRig, tolerance: float = 1e-3) -> bool:
+    """Whether ``mocap`` is this character's own skeleton, as warpduel's BVH export writes it (a bout
+    to import back): a joint per link, named and parented as the links, with the character's rest
+    bones (in the file's units: compared after scaling by their lengths' ratio)."""
+    if list(mocap.joint_names) != list(rig.link_names) or not np.array_equal(mocap.parents, rig.parents):
+        return False
+    char_pos, _ = rig.rest_pose()
+    kids = np.flatnonzero(rig.parents >= 0)
+    char_bones = char_pos[kids] - char_pos[rig.parents[kids]]
+    src_bones = np.asarray(mocap.offsets)[kids]
+    src_len = np.linalg.norm(src_bones, axis=1)
+    if not np.all(src_len > 1e-9):
+        return False
+    scale = float(np.median(np.linalg.norm(char_bones, axis=1) / src_len))
+    return bool(np.allclose(scale * src_bones, char_bones, atol=tolerance))
+
+
 def finite_difference(x: np.ndarray, dt: float) -> np.ndarray:
     if len(x) < 2:
         return np.zeros_like(x)
@@ -361,13 +382,18 @@ def retarget(
     src_rot, src_root = resample(mocap, [mocap.joint_index(jmap[rig.link_names[j]]) for j in links], config.fps,
                                  config.smooth_s)
     frames = len(src_root)
-    align = rest_alignment(mocap, rig, jmap, {j: src_rot[:, i] for i, j in enumerate(links)})
+    own = is_own_skeleton(mocap, rig)
+    if own:  # warpduel's own export: its joints' global rotations are the links' world rotations
+        align = {j: np.array([0.0, 0.0, 0.0, 1.0]) for j in links}
+    else:
+        align = rest_alignment(mocap, rig, jmap, {j: src_rot[:, i] for i, j in enumerate(links)})
     g = character_globals(rig, {j: quat_mul(src_rot[:, i], align[j]) for i, j in enumerate(links)}, frames)
 
     lower, upper = rig.lower, rig.upper
     angles = euler_xyz_continuous(joint_rotations(rig, g), lower, upper, gimbal_epsilon=config.gimbal_epsilon,
                                   switch_gain=config.branch_switch_gain)
-    clipped = np.clip(angles, lower, upper) if config.clip_to_limits else angles
+    # a bout's own motion is kept as simulated: its joints pass their limits by the limits' give
+    clipped = np.clip(angles, lower, upper) if config.clip_to_limits and not own else angles
     excess = np.abs(clipped - angles)
     at_limit = excess > config.limit_tolerance
 
@@ -385,7 +411,8 @@ def retarget(
     q = np.concatenate([j_pos, j_rot, clipped.reshape(frames, -1)], axis=1)
     pos, rot, _, _ = forward_kinematics(rig, q)
     lowest = foot_heights(rig, pos, rot).min(axis=1)
-    shift = config.ground_clearance - float(np.percentile(lowest, config.ground_percentile))
+    # a bout of the character stands where the physics put it: lifting it would move every frame
+    shift = 0.0 if own else config.ground_clearance - float(np.percentile(lowest, config.ground_percentile))
     # The root joint frame may be rotated; lift along world Z expressed in it.
     q[:, 0:3] += quat_rotate(inv_p, UP * shift)
 
