@@ -117,6 +117,17 @@ def fight_command(
         result = run_bouts(sport, players, [(0, 1)] * bouts, duration=duration, seed=seed, device=device,
                            record=export is not None or preview is not None, on_step=on_step,
                            start_distance=start_distance, mixed_physics=mixed_physics, explore=explore)
+    # the results first: a file that cannot be written (a full disk) does not lose the bouts' outcome
+    if as_json:
+        for b in result.bouts:
+            print(json.dumps({"sport": sport, "seed": seed, "duration_s": duration, **b.as_dict()}), flush=True)
+    else:
+        console.print(scoreboard(sport, result.bouts, bouts, seed))
+        _print_notes(players)
+        if bouts > 1:
+            r = result.rates()
+            console.print(f"red {players[0].name}: {r['red_rate']:.0%} wins, blue {players[1].name}: "
+                          f"{r['blue_rate']:.0%} wins, draws {r['draw_rate']:.0%}, no result {r['none_rate']:.0%}")
     written = []
     if export is not None and export.suffix.lower() == ".bvh":
         from warpduel.export.bvh_bout import write_bout_bvh
@@ -140,15 +151,7 @@ def fight_command(
                       title=f"{sport}: {first.red} vs {first.blue} — {first.summary}, {score}",
                       events=result.recording.events, character=result.character, arena=result.arena)
     if as_json:
-        for b in result.bouts:
-            print(json.dumps({"sport": sport, "seed": seed, "duration_s": duration, **b.as_dict()}), flush=True)
         return
-    console.print(scoreboard(sport, result.bouts, bouts, seed))
-    _print_notes(players)
-    if bouts > 1:
-        r = result.rates()
-        console.print(f"red {players[0].name}: {r['red_rate']:.0%} wins, blue {players[1].name}: "
-                      f"{r['blue_rate']:.0%} wins, draws {r['draw_rate']:.0%}, no result {r['none_rate']:.0%}")
     for path in written:
         console.print(f"wrote {path}")
     if preview is not None:

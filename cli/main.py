@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import os
 import sys
 from pathlib import Path
 from typing import Optional
@@ -467,6 +468,16 @@ def run() -> None:
     except KeyboardInterrupt:
         err_console.print("interrupted")
         sys.exit(130)
+    except OSError as e:
+        from warpduel.atomic import DISK_FULL
+
+        if e.errno not in DISK_FULL:
+            raise
+        # the results went to a full disk through stdout (e.g. --json > FILE): one line, and no
+        # second traceback when Python flushes stdout at exit
+        print(f"warpduel error: writing the output: {os.strerror(e.errno).lower()}", file=sys.stderr)
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        sys.exit(2)
     except Exception as e:  # usage errors: click's, or the click that typer vendors (typer._click)
         if callable(getattr(e, "show", None)) and isinstance(getattr(e, "exit_code", None), int):
             e.show()

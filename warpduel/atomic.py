@@ -3,11 +3,22 @@
 from __future__ import annotations
 
 import contextlib
+import errno
 import os
 import tempfile
 from pathlib import Path
 
 from warpduel.errors import WarpduelError
+
+# what a write fails with when the disk (or the user's quota, or the file size limit) is full
+DISK_FULL = (errno.ENOSPC, errno.EDQUOT, errno.EFBIG)
+
+
+def disk_full_error(path: str | Path, err: OSError | None = None) -> WarpduelError:
+    """The one line a full disk gets, naming what could not be written."""
+    what = os.strerror(err.errno).lower() if err is not None and err.errno else "no space left on device"
+    return WarpduelError(f"{path}: {what}; nothing was written there",
+                         hint="free some space (or write elsewhere) and run it again")
 
 
 def check_output_path(path: str | Path, suffixes: tuple[str, ...] = ()) -> Path:
@@ -37,7 +48,12 @@ def atomic_output(path: str | Path, suffix: str = ".tmp", sync: bool = False):
         raise WarpduelError(f"{path}: the output folder {folder} does not exist")
     if path.is_dir():
         raise WarpduelError(f"{path}: is a folder, not an output file")
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix, dir=str(folder))
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix, dir=str(folder))
+    except OSError as e:
+        if e.errno in DISK_FULL:
+            raise disk_full_error(path, e) from None
+        raise
     os.close(fd)
     try:
         yield tmp
@@ -48,6 +64,10 @@ def atomic_output(path: str | Path, suffix: str = ".tmp", sync: bool = False):
         os.umask(mask)
         os.chmod(tmp, 0o666 & ~mask)
         os.replace(tmp, path)
+    except OSError as e:  # the writer's, or the sync's: the target keeps what it held
+        if e.errno in DISK_FULL:
+            raise disk_full_error(path, e) from None
+        raise
     finally:
         if os.path.exists(tmp):
             os.unlink(tmp)

@@ -9,6 +9,8 @@ world frame, so two files imported together stand where they fought.
 
 from __future__ import annotations
 
+import contextlib
+
 from pathlib import Path
 
 import numpy as np
@@ -100,8 +102,9 @@ def write_bout_bvh(rec, path: str | Path) -> tuple[Path, Path]:
     if tuple(rig.link_names) != tuple(rec.link_names):
         raise ValueError("recording and character disagree on the links")
     out = bvh_paths(path)
-    for player, target in enumerate(out):
-        text = player_bvh(rig.link_names, rig.parents, rec.body_q[:, player], rec.fps)
-        with atomic_output(target) as tmp:
-            Path(tmp).write_text(text)
+    # both written before either is renamed: a write that fails (a full disk) leaves neither, not half a pair
+    with contextlib.ExitStack() as stack:
+        for player, target in enumerate(out):
+            tmp = stack.enter_context(atomic_output(target))
+            Path(tmp).write_text(player_bvh(rig.link_names, rig.parents, rec.body_q[:, player], rec.fps))
     return out

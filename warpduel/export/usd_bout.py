@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 from pxr import Gf, Sdf, Usd, UsdGeom, UsdPhysics
 
-from warpduel.atomic import atomic_output
+from warpduel.atomic import atomic_output, disk_full_error
 from warpduel.errors import WarpduelError
 
 PLAYER_SCOPES = ("Red", "Blue")
@@ -191,6 +191,35 @@ def write_bout_usd(rec: BoutRecording, path: str | Path, skeleton: bool = False)
     path = check_export_path(Path(path))
     stage = _build_stage(rec, skeleton)
     with atomic_output(path, suffix=path.suffix) as tmp:  # the suffix picks USD's text or binary format
-        if not stage.GetRootLayer().Export(tmp):
-            raise WarpduelError(f"{path}: USD export failed")
+        export_layer(stage.GetRootLayer(), tmp, path)
     return path
+
+
+def export_layer(layer, tmp: str, path: Path) -> None:
+    """``layer.Export(tmp)`` with USD's own error reports kept, not printed: on a full disk USD
+    reports every failed buffer flush (tens of thousands of lines for a bout); one line says why."""
+    from pxr import Tf
+
+    mark = Tf.Error.Mark()
+    errors: list[str] = []
+    try:
+        ok = layer.Export(tmp)
+    except Tf.ErrorException as e:  # the errors USD posted, as one exception
+        ok, errors = False, [str(e)]
+    errors += [e.commentary for e in mark.GetErrors()] if not mark.IsClean() else []
+    mark.Clear()
+    if ok and not errors:
+        return
+    if any(m in text for text in errors for m in _FULL) or _disk_full(tmp):
+        raise disk_full_error(path)
+    first = errors[0].strip().splitlines()[0] if errors else ""
+    raise WarpduelError(f"{path}: USD export failed" + (f" ({first})" if first else ""))
+
+
+# how USD's writers report a full disk (the OS's words, then its own when the buffer flush fails)
+_FULL = ("No space left", "File too large", "Disk quota", "Failed to write bytes")
+
+
+def _disk_full(tmp: str) -> bool:
+    st = os.statvfs(os.path.dirname(os.path.abspath(tmp)))
+    return st.f_bavail == 0
