@@ -245,7 +245,7 @@ def eval_command(
     from warpduel.bout import IMITATION, RANDOM, check_duration, check_sport, competition_config, decided_by, \
         load_player, round_robin_pairs, run_bouts, shipped_policy, tournament_table
     from warpduel.player_specs import expand
-    from warpduel.tournament import elo_with_intervals, plot_table
+    from warpduel.tournament import FEW_BOUTS, elo_with_intervals, plot_table
 
     check_sport(sport)
     duration = check_duration(duration, sport)
@@ -295,11 +295,15 @@ def eval_command(
                        for j in range(len(names))])
     console.print(m)
     r = RichTable(title="Elo (95% CI)")
-    for col in ("player", "Elo", "low", "high"):
+    for col in ("player", "Elo", "low", "high", "bouts"):
         r.add_column(col)
+    played = table.games().sum(axis=1)
     for k in sorted(range(len(names)), key=lambda k: -elo[k]):
-        r.add_row(names[k], f"{elo[k]:.0f}", f"{low[k]:.0f}", f"{high[k]:.0f}")
+        r.add_row(names[k], f"{elo[k]:.0f}", f"{low[k]:.0f}", f"{high[k]:.0f}", str(int(played[k])))
     console.print(r)
+    if played.min() < FEW_BOUTS:
+        console.print(f"few bouts (fewer than {FEW_BOUTS} for a player): the intervals are wide because the "
+                      "ratings are barely measured; --bouts N plays more per pairing")
     console.print("decided by: " + "; ".join(
         f"{why.replace('_', ' ')} " + ", ".join(f"{n} {kind}{'s' if n > 1 else ''}" for kind, n in kinds.items())
         for why, kinds in decided.items()) + " (a bout without a winner counts as a draw)")

@@ -35,3 +35,16 @@ def test_even_results_equal_ratings_and_intervals_cover(tmp_path):
     assert abs(elo[0] - elo[1]) < 1e-6 and (lo <= elo).all() and (elo <= hi).all()
     out = plot_table(t, elo, lo, hi, tmp_path / "t.png", "test")
     assert out.read_bytes()[:4] == b"\x89PNG"
+
+
+def test_two_bouts_give_an_interval_as_wide_as_two_bouts_are_uncertain():
+    # every resample of 2 draws is 2 draws: a plain bootstrap's "95 %" interval had zero width
+    t = Table.empty(["x", "y"])
+    t.add(0, 1, wins_i=0, wins_j=0, draws=2)
+    elo, lo, hi = elo_with_intervals(t, samples=200)
+    assert (hi - lo).min() > 100
+    # many bouts of the same results: narrow again
+    t = Table.empty(["x", "y"])
+    t.add(0, 1, wins_i=0, wins_j=0, draws=400)
+    _, lo, hi = elo_with_intervals(t, samples=200)
+    assert (hi - lo).max() < 60

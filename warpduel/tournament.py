@@ -66,8 +66,14 @@ def fit_elo(wins: np.ndarray, draws: np.ndarray, iters: int = 2000, prior_games:
     return 1500.0 + ELO_SCALE * r
 
 
+# below this many bouts an agent's interval is shown as coming from few bouts (warpduel eval)
+FEW_BOUTS = 10
+
+
 def elo_with_intervals(table: Table, samples: int = 200, seed: int = 0, level: float = 0.95):
-    """(elo, low, high) arrays; bouts of every pairing are resampled with replacement."""
+    """(elo, low, high) arrays. Each resample draws every pairing's bouts from outcome rates drawn
+    from a Dirichlet over its counts plus ½ (Jeffreys): a plain resample of 2 draws is 2 draws every
+    time, a zero-width "95 %" interval from no evidence; this one is as wide as 2 bouts are uncertain."""
     rng = np.random.default_rng(seed)
     elo = fit_elo(table.wins, table.draws)
     n = len(table.names)
@@ -80,7 +86,7 @@ def elo_with_intervals(table: Table, samples: int = 200, seed: int = 0, level: f
                 g = int(table.wins[i, j] + table.wins[j, i] + table.draws[i, j])
                 if g == 0:
                     continue
-                p = np.array([table.wins[i, j], table.wins[j, i], table.draws[i, j]], float) / g
+                p = rng.dirichlet(np.array([table.wins[i, j], table.wins[j, i], table.draws[i, j]], float) + 0.5)
                 wi, wj, dd = rng.multinomial(g, p)
                 w[i, j], w[j, i], d[i, j], d[j, i] = wi, wj, dd, dd
         boot[b] = fit_elo(w, d)
