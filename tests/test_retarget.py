@@ -76,8 +76,10 @@ def test_feet_on_ground_and_root_height(takes, rig, key):
     # Stance feet within a few cm of the ground; the clip barely goes through it.
     assert np.median(heights[stance]) < 0.045
     assert np.percentile(heights[stance], 90) < 0.06
-    assert heights.min() > -0.04
-    assert np.percentile(heights.min(axis=1), 1) == pytest.approx(0.0, abs=1e-9)
+    # no frame deeper than the floor tolerance; the 1 % lift sets the clip's level, and the frames
+    # it left deeper are lifted onto the tolerance (which moves that percentile up by a little)
+    assert heights.min() >= -0.01 - 1e-9
+    assert -1e-9 <= np.percentile(heights.min(axis=1), 1) < 0.01
     root_z = clip.joint_q[:, 2]
     assert 0.8 < np.median(root_z) < 1.0
 
@@ -255,3 +257,27 @@ def test_smoothing_lowers_reference_velocity_jitter(takes, rig):
     pos_raw, _, _, _ = forward_kinematics(rig, raw.joint_q)
     pos_s, _, _, _ = forward_kinematics(rig, smooth.joint_q)
     assert np.abs(pos_raw - pos_s).max() < 0.1  # the motion itself stays
+
+
+def test_every_frame_of_the_cmu_set_keeps_its_feet_on_the_floor():
+    """No frame's foot deeper than the floor tolerance (1 cm) below the ground, for every take of
+    ../shared/mocap (CMU 14_02 had a foot 6.3 cm deep where the clip's 1 % lift left it)."""
+    from pathlib import Path
+
+    import pytest
+
+    from warpduel.motion.config import MotionConfig
+    from warpduel.motion.retarget import foot_heights, read_mocap, retarget
+    from warpduel.motion.rig import forward_kinematics, load_rig
+
+    takes = sorted((Path(__file__).parents[2] / "shared" / "mocap" / "cmu_boxing" / "bvh").glob("*.bvh"))
+    if not takes:
+        pytest.skip("no ../shared/mocap/cmu_boxing beside the repository")
+    rig, cfg = load_rig(), MotionConfig()
+    for take in takes:
+        clip, report = retarget(read_mocap(take), rig)
+        pos, rot = forward_kinematics(rig, clip.joint_q)[:2]
+        lowest = foot_heights(rig, pos, rot).min(axis=1)
+        assert lowest.min() >= cfg.ground_clearance - cfg.floor_tolerance - 1e-6, (take.name, lowest.min())
+        # the lift is smooth: no root jump between frames beyond what the take itself moves
+        assert np.abs(np.diff(clip.joint_q[:, 2])).max() < 0.05, take.name

@@ -22,6 +22,10 @@ class MotionConfig:
     # (CMU 14_02: stance feet 9 cm up with 0 %, 3 cm with 1 %, at most 6 cm deep in 0.3 % of frames).
     ground_clearance: float = 0.0
     ground_percentile: float = 1.0
+    # no frame's feet deeper than this below ground_clearance (m): the frames the percentile's lift
+    # leaves deeper are lifted as well, with a Gaussian of floor_lift_s (s) so the root does not jump
+    floor_tolerance: float = 0.01
+    floor_lift_s: float = 0.1
     # |cos(y angle)| below which an XYZ Euler decomposition is at gimbal lock: only x ± z is
     # defined there, so the split is taken closest to the previous frame instead.
     gimbal_epsilon: float = 1e-4

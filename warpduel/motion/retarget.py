@@ -25,7 +25,9 @@ physics put it, and its angles are kept as simulated (reported, not clipped, whe
 5. **Root**: source root position scaled by the leg-length ratio (character / source); then the
    clip is lifted so the lowest point of the character's foot boxes over the clip is at
    ``ground_clearance`` (FK of the character, not of the source; a low percentile of the
-   per-frame lowest point, see ``MotionConfig.ground_percentile``).
+   per-frame lowest point, see ``MotionConfig.ground_percentile``), and the frames still deeper
+   than ``floor_tolerance`` below it are lifted too, smoothly (``floor_lift_s``): every frame's
+   feet end within the tolerance of the floor.
 6. **Velocities** by central differences (one-sided at the ends), in Newton's joint_qd convention:
    root COM linear velocity and angular velocity (world), angle rates.
 """
@@ -331,6 +333,18 @@ def angular_velocity(q: np.ndarray, dt: float) -> np.ndarray:
     return quat_to_rotvec(quat_mul(nxt, quat_conj(prv))) / steps
 
 
+def floor_lift(lowest: np.ndarray, floor: float, sigma: float) -> np.ndarray:
+    """(K,) metres to lift each frame so that its lowest foot point is at ``floor`` or above: the
+    deficits, widened by ±2σ (a running maximum) and low-passed, never below a frame's deficit."""
+    deficit = np.maximum(0.0, floor - np.asarray(lowest, dtype=np.float64))
+    if not deficit.any():
+        return deficit
+    w = max(1, int(np.ceil(2 * sigma)))
+    padded = np.pad(deficit, w, mode="edge")
+    widened = np.lib.stride_tricks.sliding_window_view(padded, 2 * w + 1).max(axis=1)
+    return np.maximum(gaussian_lowpass(widened, sigma), deficit)
+
+
 def foot_heights(rig: CharacterRig, pos: np.ndarray, rot: np.ndarray) -> np.ndarray:
     """(K, feet) lowest world z of each foot's box corners."""
     out = []
@@ -413,12 +427,17 @@ def retarget(
     lowest = foot_heights(rig, pos, rot).min(axis=1)
     # a bout of the character stands where the physics put it: lifting it would move every frame
     shift = 0.0 if own else config.ground_clearance - float(np.percentile(lowest, config.ground_percentile))
+    # the frames whose feet the rigid shift leaves deeper than the floor tolerance: lifted as well,
+    # smoothly (a foot through the floor is a pose the physics cannot follow)
+    lift = np.zeros(frames) if own else floor_lift(lowest + shift, config.ground_clearance - config.floor_tolerance,
+                                                   sigma=config.fps * config.floor_lift_s)
     # The root joint frame may be rotated; lift along world Z expressed in it.
-    q[:, 0:3] += quat_rotate(inv_p, UP * shift)
+    q[:, 0:3] += quat_rotate(inv_p, UP * (shift + lift)[:, None])
 
     dt = 1.0 / config.fps
     world_rot = quat_mul(rig.parent_rot[0], q[:, 3:7])
     com = pos[:, 0] + quat_rotate(rot[:, 0], rig.body_com[0])  # root COM (the shift moves it rigidly)
+    com = com + UP * lift[:, None]  # the frames lifted off the floor move it
     v_com = quat_rotate(inv_p, finite_difference(com, dt))
     w = quat_rotate(inv_p, angular_velocity(world_rot, dt))
     qd = np.concatenate([v_com, w, finite_difference(clipped, dt).reshape(frames, -1)], axis=1)
