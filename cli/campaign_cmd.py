@@ -8,7 +8,7 @@ import typer
 from rich.console import Console
 
 campaign_app = typer.Typer(help="Compact, resumable run stores for a campaign that continues across machines.",
-                           no_args_is_help=True)
+                           no_args_is_help=True, rich_markup_mode=None)
 console = Console()
 
 

@@ -188,15 +188,14 @@ def _derived_export_paths(export: Path) -> tuple[Path, ...]:
     return ()
 
 
-def _print_notes(players, width: int = 150) -> None:
-    """How the players were trained, once per distinct note, cut to two lines."""
+def _print_notes(players) -> None:
+    """How the players were trained, once per distinct note, whole (the terminal wraps it)."""
     notes: dict[str, list[str]] = {}
     for side, p in zip(("red", "blue"), players):
         if p.note:
             notes.setdefault(p.note, []).append(f"{side} {p.name}")
     for note, who in notes.items():
-        short = note if len(note) <= width else note[:width].rsplit(" ", 1)[0] + " …"
-        console.print(f"{' and '.join(who)}: {short}", style="dim")
+        console.print(f"{' and '.join(who)}: {note}", style="dim")
 
 
 def _without_a_baseline_of_other_physics(players, specs, checkpoints, mixed_physics: bool, quiet: bool):

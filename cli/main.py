@@ -25,6 +25,9 @@ app = typer.Typer(
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
+    # click's plain help, not rich's boxed panels: at 80 columns the panels' type column left the
+    # descriptions ~20 characters and cut option names; the plain layout gives them ~50
+    rich_markup_mode=None,
 )
 console = Console()
 err_console = Console(stderr=True)
@@ -97,12 +100,13 @@ def bench(
                                          "(default: 1024,4096,8192 on a GPU, 2,8 on the CPU)."),
     players: int = typer.Option(2, help="Characters per world: 2 for bouts, 1 as in imitation pretraining."),
     device: Optional[str] = typer.Option(None, help="cpu or cuda:N (default: the GPU when present, else cpu)."),
-    steps: int = typer.Option(0, help="Timed control steps per measurement (default: 200 on GPU, 5 on CPU)."),
+    steps: int = typer.Option(0, help="Timed control steps per measurement (default: 200 on GPU, 5 on CPU).",
+                               show_default=False),
     character: Optional[Path] = typer.Option(
         None, help="A character USD of your own (same conventions as assets/usd/boxer.usda)."),
-    config: Optional[Path] = typer.Option(None, help="TOML file with \\[sim] / \\[sport] overrides."),
+    config: Optional[Path] = typer.Option(None, help="TOML file with [sim] / [sport] overrides."),
     set_: list[str] = typer.Option([], "--set", help="Override one setting, e.g. --set sim.use_mujoco_contacts=false "
-                                    "(with --train also ppo.…, e.g. --set ppo.cuda_graph=false)."),
+                                    "(with --train also ppo.KEY=VALUE, e.g. --set ppo.cuda_graph=false)."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object per row instead of a table."),
     train: bool = typer.Option(False, "--train", help="Instead: a short pretraining and transfer on this device "
                                "(default 4096 worlds on a GPU, 64 on the CPU); samples/s, the raw step rate "
@@ -111,7 +115,7 @@ def bench(
     profile: Optional[Path] = typer.Option(None, help="--train: write torch.profiler's table of each stage's "
                                            "second iteration to this text file (CUDA kernels on a GPU)."),
     stages: str = typer.Option("pretrain,transfer", help="--train: which short trainings to time, comma-separated "
-                               "(a transfer simulates its decoder's physics: time other --set sim.… on pretrain alone)."),
+                               "(a transfer simulates its decoder's physics: time other --set sim.KEY=VALUE on pretrain alone)."),
 ) -> None:
     """Time the raw Newton control step and the full world step in one run; print both and their ratio.
 
@@ -264,7 +268,7 @@ def pretrain(
     run_dir: Path = typer.Option(Path("runs/pretrain"), help="Run directory (config, metrics, checkpoints)."),
     resume: bool = typer.Option(False, help="Continue the run in --run-dir from its latest checkpoint."),
     seed: int = typer.Option(0, min=0, max=2**31 - 1, help="Seed for worlds, policy and PPO (ranks use seed + rank)."),
-    config: Optional[Path] = typer.Option(None, help="TOML file with overrides (\\[sim], \\[ppo], \\[policy], \\[imitation], \\[warm_start])."),
+    config: Optional[Path] = typer.Option(None, help="TOML file with overrides ([sim], [ppo], [policy], [imitation], [warm_start])."),
     time_limit: Optional[float] = typer.Option(None, "--time-limit", help=_TIME_LIMIT_HELP),
     set_: list[str] = typer.Option([], "--set", help="Override one setting, e.g. --set ppo.lr=1e-4."),
 ) -> None:
@@ -321,8 +325,8 @@ def transfer(
                                   "pool.every = 50 iterations) and let them play a quarter of the worlds "
                                   "(pool.fraction); 0 = off."),
     seed: int = typer.Option(0, min=0, max=2**31 - 1, help="Seed for worlds, policies and PPO."),
-    config: Optional[Path] = typer.Option(None, help="TOML file with overrides (\\[sim], \\[ppo], \\[schedule], "
-                                          "\\[pool], \\[eval], \\[boxing] or \\[fencing] rules)."),
+    config: Optional[Path] = typer.Option(None, help="TOML file with overrides ([sim], [ppo], [schedule], "
+                                          "[pool], [eval], [boxing] or [fencing] rules)."),
     time_limit: Optional[float] = typer.Option(None, "--time-limit", help=_TIME_LIMIT_HELP),
     set_: list[str] = typer.Option([], "--set", help="Override one setting, e.g. --set ppo.lr=1e-4; --set "
                                    "eval.every=50 plays bouts every 50 iterations into the metrics."),

@@ -12,7 +12,7 @@ import typer
 from warpduel.errors import WarpduelError
 
 motion_app = typer.Typer(help="Inspect, preview and import motion capture (BVH, ASF/AMC) for the character.",
-                         no_args_is_help=True)
+                         no_args_is_help=True, rich_markup_mode=None)
 
 _INPUT_HELP = ("A .bvh file, a CMU .amc (its .asf next to it), a .npz clip file, or builtin:boxing / "
                "builtin:fencing.")
@@ -32,7 +32,7 @@ def _check_output(path: Path, suffixes: tuple[str, ...]) -> None:
 def inspect_cmd(
     files: list[str] = typer.Argument(..., help=_INPUT_HELP, metavar="FILE..."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object per file instead of a table."),
-    joint_map: Optional[Path] = typer.Option(None, "--joint-map", help="TOML \\[joints] table: character joint = source joint."),
+    joint_map: Optional[Path] = typer.Option(None, "--joint-map", help="TOML [joints] table: character joint = source joint."),
 ) -> None:
     """Frames, fps, duration and joints of each file, and after retargeting: foot and root heights and
     the joints at a limit (with frame counts)."""
@@ -84,7 +84,7 @@ def preview_cmd(
     start: Optional[float] = typer.Option(None, "--start", help="First time, seconds (default 0)."),
     end: Optional[float] = typer.Option(None, "--end", help="Last time, seconds (default: the clip's end)."),
     views: str = typer.Option("side,top", "--views", help="Comma-separated rows: side, top, front, 34."),
-    joint_map: Optional[Path] = typer.Option(None, "--joint-map", help="TOML \\[joints] table for the retargeting."),
+    joint_map: Optional[Path] = typer.Option(None, "--joint-map", help="TOML [joints] table for the retargeting."),
 ) -> None:
     """Draw a filmstrip of the retargeted character (stick figure) at evenly spaced times."""
     from warpduel.motion.inputs import load_input, pick_clip
@@ -109,7 +109,7 @@ def import_cmd(
                                        metavar="FILE_OR_DIR..."),
     output: Path = typer.Option(..., "-o", "--output", help="Clip file to write (.npz)."),
     mirror: bool = typer.Option(False, "--mirror", help="Also store a left/right mirrored copy of every clip."),
-    joint_map: Optional[Path] = typer.Option(None, "--joint-map", help="TOML \\[joints] table: character joint = source joint."),
+    joint_map: Optional[Path] = typer.Option(None, "--joint-map", help="TOML [joints] table: character joint = source joint."),
     smooth: float = typer.Option(0.0, "--smooth", help="Gaussian low-pass of the capture before resampling to 30 Hz "
                                  "(σ in seconds, e.g. 0.03; 0 = off): less jitter in the reference velocities."),
 ) -> None:

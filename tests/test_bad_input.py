@@ -88,9 +88,9 @@ def test_cli_version_and_help(cli):
 
 
 def test_help_shows_toml_section_names(cli):
-    # rich reads "[ppo]" as markup and would print "(, , )" unless the help escapes it
+    # the plain help prints "[ppo]" as written (rich read it as markup; an escape then showed as "\\[")
     res = cli("pretrain", "--help")
-    assert res.returncode == 0 and "[ppo]" in res.stdout and "[imitation]" in res.stdout
+    assert res.returncode == 0 and "[ppo]" in res.stdout and "[imitation]" in res.stdout and "\\[" not in res.stdout
 
 
 @pytest.mark.parametrize("args, says", [
