@@ -289,7 +289,7 @@ def test_a_stop_between_a_row_and_its_checkpoint_leaves_no_gap(clip_file, tmp_pa
         return real_save(obj, f, *a, **k)
 
     monkeypatch.setattr(checkpoint.torch, "save", full_disk_at_iteration_2)
-    with pytest.raises(WarpduelError, match="No space left on device"):
+    with pytest.raises(WarpduelError, match="(?i)no space left on device"):
         pretrain(_cfg(clip_file, 3), run)
     monkeypatch.setattr(checkpoint.torch, "save", real_save)
     assert [json.loads(x)["iteration"] for x in (run / "metrics.jsonl").read_text().splitlines()] == [1, 2]
@@ -329,7 +329,7 @@ def test_a_run_stopped_before_its_first_checkpoint_is_reusable(clip_file, tmp_pa
     checkpoint: neither a fresh start nor --resume took the folder."""
     run = tmp_path / "run"
     restore = _full_disk_at_the_first_checkpoint(monkeypatch)
-    with pytest.raises(WarpduelError, match="No space left on device"):
+    with pytest.raises(WarpduelError, match="(?i)no space left on device"):
         pretrain(_cfg(clip_file, 2), run)
     restore()
     assert (run / "metrics.jsonl").read_text().strip() and not list((run / "checkpoints").glob("*.pt"))
