@@ -276,15 +276,19 @@ def pretrain(
 
     Launch on several GPUs with: torchrun --nproc-per-node K -m warpduel.cli pretrain ...
     """
-    from warpduel.config import parse_overrides
-    from warpduel.pretrain import PretrainConfig, apply_overrides, config_from_toml, pretrain as run_pretrain
+    from warpduel.config import parse_overrides, read_toml
+    from warpduel.pretrain import PretrainConfig, apply_overrides, pretrain as run_pretrain
 
-    # defaults < --config TOML < the flags given < --set
-    cfg = PretrainConfig()
+    # defaults < --config TOML < the flags given < --set; the sport first (the flag's, else the
+    # file's), so that a [policy] table starts from that sport's defaults (fencing: 4 experts)
+    given = _given(ctx, sport=sport, worlds=worlds, iterations=iterations, seed=seed,
+                   motion=tuple(str(m) for m in motion), mirror=mirror)
+    from_file = read_toml(config) if config is not None else {}
+    cfg = PretrainConfig(sport=given.get("sport", from_file.get("sport", PretrainConfig.sport)))
     if config is not None:
-        cfg = config_from_toml(config, cfg)
-    cfg = dataclasses.replace(cfg, **_given(ctx, sport=sport, worlds=worlds, iterations=iterations, seed=seed,
-                                            motion=tuple(str(m) for m in motion), mirror=mirror))
+        cfg = apply_overrides(cfg, {k: v for k, v in from_file.items() if not (k == "sport" and "sport" in given)},
+                              str(config))
+    cfg = dataclasses.replace(cfg, **given)
     cfg = apply_overrides(cfg, parse_overrides(set_), "--set")
     changes = _resume_changes(ctx, resume, config, set_, cfg, sport="sport", worlds="worlds", seed="seed",
                               motion="motion", mirror="mirror")

@@ -362,3 +362,22 @@ def test_a_run_in_use_is_refused_before_its_worlds_are_built(clip_file, tmp_path
         holder.close()
     with pytest.raises(WarpduelError, match="clips.npz"):  # free again: now it gets as far as the clips
         pretrain(_cfg(clips, 2), run, resume=True)
+
+
+@pytest.mark.parametrize("sport_in", ["flag", "file"])
+def test_a_config_files_policy_table_starts_from_the_sports_own_defaults(tmp_path, cli, sport_in):
+    """`--sport fencing --config FILE` with a [policy] table built boxing's 8 experts (the file was
+    read before the flag's sport); fencing has 4 (docs/model.md), whether the flag or the file says so."""
+    import tomllib
+
+    config = tmp_path / "recipe.toml"
+    config.write_text(('sport = "fencing"\n' if sport_in == "file" else "") + "[policy]\naction_std = 0.05\n")
+    run = tmp_path / "run"
+    args = ["pretrain", "--config", str(config), "--worlds", "2", "--iterations", "1", "--device", "cpu",
+            "--run-dir", str(run), "--set", "ppo.steps_per_env=4", "--set", "ppo.minibatch_size=8",
+            "--set", "ppo.epochs=1", "--set", "warm_start.iterations=0"]
+    res = cli(*args, *(["--sport", "fencing"] if sport_in == "flag" else []))
+    assert res.returncode == 0, res.stderr
+    saved = tomllib.loads((run / "config.toml").read_text())
+    assert saved["sport"] == "fencing"
+    assert saved["policy"]["num_experts"] == 4 and saved["policy"]["action_std"] == 0.05
