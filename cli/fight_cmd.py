@@ -148,7 +148,7 @@ def fight_command(
         score = (f"damage {first.damage[0]:.0f} : {first.damage[1]:.0f}" if sports.get(sport).scored_by == "damage"
                  else f"touches {len(first.touches[0])} : {len(first.touches[1])}")
         write_preview(result.recording.body_q, result.link_names, preview, fps=result.recording.fps,
-                      title=f"{sport}: {first.red} vs {first.blue} — {first.summary}, {score}",
+                      title=f"{sport}: {first.red} vs {first.blue}", result=f"{first.summary}, {score}",
                       events=result.recording.events, character=result.character, arena=result.arena)
     if as_json:
         return

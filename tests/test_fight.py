@@ -623,3 +623,15 @@ def test_a_fall_beside_another_penalty_names_only_the_faller():
                      start_distance=3.0).bouts[0]
     assert {"fall", "out_of_arena"} <= set(bout.reasons), bout
     assert bout.fell == [False, True]
+
+
+def test_an_animated_preview_titles_the_running_score_not_the_result_from_the_start():
+    from warpduel.export.preview import running_titles
+
+    events = [{"kind": "touch", "frame": 5, "player": "red", "force": 50.0},
+              {"kind": "touch", "frame": 9, "player": "blue", "force": 30.0},
+              {"kind": "touch", "frame": 12, "player": "red", "force": 80.0}]
+    at = running_titles("boxing: a vs b", events, frames=20, result="red wins (damage)")
+    assert at(0) == "boxing: a vs b, touches 0 : 0"
+    assert at(5) == "boxing: a vs b, touches 1 : 0" and at(11) == "boxing: a vs b, touches 1 : 1"
+    assert "red wins" not in at(18) and at(19) == "boxing: a vs b, touches 2 : 1 — red wins (damage)"

@@ -59,12 +59,26 @@ def key_frames(frames: int, events: list[dict], panels: int = 8) -> list[tuple[i
     return sorted(picks.items())
 
 
+def running_titles(title: str, events: list[dict], frames: int, result: str = ""):
+    """``f -> str``: an animation's title at frame ``f``: the touches so far (red : blue) and, on the
+    last frame only, ``result`` — not the bout's outcome from its first frame on."""
+    touch_frames = {side: sorted(int(e["frame"]) for e in events if e.get("kind") == "touch" and e.get("player") == side)
+                    for side in ("red", "blue")}
+
+    def at(f: int) -> str:
+        red, blue = (int(np.searchsorted(touch_frames[s], f, side="right")) for s in ("red", "blue"))
+        end = f" — {result}" if result and f >= frames - 1 else ""
+        return f"{title}, touches {red} : {blue}{end}"
+    return at
+
+
 def write_preview(body_q: np.ndarray, link_names, path: Path, fps: float = 30.0, title: str = "",
                   panels: int = 8, events: list[dict] | None = None, character: str | Path | None = None,
-                  arena: str | Path | None = None) -> Path:
-    """A filmstrip (.png: ``panels`` key frames in two rows, see :func:`key_frames`) or an
-    animation (.gif / .mp4, every frame), drawn in 3D (:mod:`warpduel.export.render3d`):
-    ``character`` and ``arena`` are the USD files of the bout (default: the boxer in the ring)."""
+                  arena: str | Path | None = None, result: str = "") -> Path:
+    """A filmstrip (.png: ``panels`` key frames in two rows, see :func:`key_frames`, titled with the
+    ``result``) or an animation (.gif / .mp4, every frame, its title the running score, see
+    :func:`running_titles`), drawn in 3D (:mod:`warpduel.export.render3d`): ``character`` and
+    ``arena`` are the USD files of the bout (default: the boxer in the ring)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -87,7 +101,7 @@ def write_preview(body_q: np.ndarray, link_names, path: Path, fps: float = 30.0,
             ax = fig.add_subplot(rows, cols, k + 1, projection="3d")
             draw_frame(ax, body_q[f], link_names, character, arena,
                        f"t = {f / fps:.2f} s" + (f" — {label}" if label else ""))
-        fig.suptitle(title, fontsize=9)
+        fig.suptitle(f"{title} — {result}" if result else title, fontsize=9)
         fig.subplots_adjust(left=0.0, right=1.0, bottom=0.0, top=0.92, wspace=0.0, hspace=0.08)
         _save_atomic(path, lambda tmp: fig.savefig(tmp, dpi=100))
         plt.close(fig)
@@ -97,8 +111,10 @@ def write_preview(body_q: np.ndarray, link_names, path: Path, fps: float = 30.0,
     ax = fig.add_subplot(projection="3d")
     fig.subplots_adjust(left=0.0, right=1.0, bottom=0.0, top=0.93)
 
+    title_at = running_titles(title, events or [], frames, result)
+
     def render(f):
-        draw_frame(ax, body_q[f], link_names, character, arena, f"{title}  t = {f / fps:.2f} s")
+        draw_frame(ax, body_q[f], link_names, character, arena, f"{title_at(f)}  t = {f / fps:.2f} s")
         fig.canvas.draw()
         return np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
 
