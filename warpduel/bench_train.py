@@ -129,8 +129,15 @@ class _Profile:
         elif iteration == 2:
             self.prof.stop()
             table = self.prof.key_averages().table(sort_by=self.sort, row_limit=25)
-            with open(self.path, "a") as f:
-                f.write(f"## {self.title}\n{table}\n")
+            try:
+                with open(self.path, "a") as f:
+                    f.write(f"## {self.title}\n{table}\n")
+            except OSError as e:
+                from warpduel.atomic import DISK_FULL, disk_full_error
+
+                if e.errno in DISK_FULL:
+                    raise disk_full_error(self.path, e) from None
+                raise
 
 
 def bench_pretrain(sport: str, worlds: int, device: str, iterations: int, steps: int, sim: SimConfig,
