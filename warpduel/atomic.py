@@ -21,6 +21,17 @@ def disk_full_error(path: str | Path, err: OSError | None = None) -> WarpduelErr
                          hint="free some space (or write elsewhere) and run it again")
 
 
+@contextlib.contextmanager
+def disk_full_as_error(path: str | Path):
+    """Inside it, an OSError of a full disk becomes :func:`disk_full_error` for ``path``; others pass."""
+    try:
+        yield
+    except OSError as e:
+        if e.errno in DISK_FULL:
+            raise disk_full_error(path, e) from None
+        raise
+
+
 def check_output_path(path: str | Path, suffixes: tuple[str, ...] = ()) -> Path:
     """Fail before any work if its result could not be written to ``path`` (known extension, an
     existing writable folder, not a folder itself): never compute a result and then lose it."""
@@ -48,26 +59,19 @@ def atomic_output(path: str | Path, suffix: str = ".tmp", sync: bool = False):
         raise WarpduelError(f"{path}: the output folder {folder} does not exist")
     if path.is_dir():
         raise WarpduelError(f"{path}: is a folder, not an output file")
-    try:
+    with disk_full_as_error(path):
         fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix, dir=str(folder))
-    except OSError as e:
-        if e.errno in DISK_FULL:
-            raise disk_full_error(path, e) from None
-        raise
     os.close(fd)
     try:
-        yield tmp
-        if sync:
-            with open(tmp, "rb+") as f:
-                os.fsync(f.fileno())
-        mask = os.umask(0)
-        os.umask(mask)
-        os.chmod(tmp, 0o666 & ~mask)
-        os.replace(tmp, path)
-    except OSError as e:  # the writer's, or the sync's: the target keeps what it held
-        if e.errno in DISK_FULL:
-            raise disk_full_error(path, e) from None
-        raise
+        with disk_full_as_error(path):  # the writer's, or the sync's: the target keeps what it held
+            yield tmp
+            if sync:
+                with open(tmp, "rb+") as f:
+                    os.fsync(f.fileno())
+            mask = os.umask(0)
+            os.umask(mask)
+            os.chmod(tmp, 0o666 & ~mask)
+            os.replace(tmp, path)
     finally:
         if os.path.exists(tmp):
             os.unlink(tmp)

@@ -129,15 +129,10 @@ class _Profile:
         elif iteration == 2:
             self.prof.stop()
             table = self.prof.key_averages().table(sort_by=self.sort, row_limit=25)
-            try:
-                with open(self.path, "a") as f:
-                    f.write(f"## {self.title}\n{table}\n")
-            except OSError as e:
-                from warpduel.atomic import DISK_FULL, disk_full_error
+            from warpduel.atomic import disk_full_as_error
 
-                if e.errno in DISK_FULL:
-                    raise disk_full_error(self.path, e) from None
-                raise
+            with disk_full_as_error(self.path), open(self.path, "a") as f:
+                f.write(f"## {self.title}\n{table}\n")
 
 
 def bench_pretrain(sport: str, worlds: int, device: str, iterations: int, steps: int, sim: SimConfig,
