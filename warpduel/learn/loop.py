@@ -96,7 +96,7 @@ def run_iterations(trainer, *, total: int, samples_per_iter: int, checkpoint_eve
                    extra_metrics: Callable[[dict], None], log: Callable[[int, dict], None] | None,
                    on_iteration: Callable[[int, dict], None] | None, time_limit_s: float | None = None,
                    time_offset_s: float = 0.0, samples_offset: float = 0.0,
-                   evaluate: Callable[[int, dict], None] | None = None) -> dict:
+                   evaluate: Callable[[int, dict], None] | None = None, room=None) -> dict:
     """Train until ``trainer.iteration == total`` or, with ``time_limit_s``, until the first
     iteration that ends past that many seconds (then checkpoint, so ``--resume`` chains runs that
     each fit a fixed time slot); returns the last iteration's metrics.
@@ -105,15 +105,20 @@ def run_iterations(trainer, *, total: int, samples_per_iter: int, checkpoint_eve
     ``log``, ``on_iteration`` and ``evaluate`` are given only on rank 0 (pass no-ops / None
     elsewhere). ``evaluate(iteration, metrics)`` may add to the row before it is logged; it runs
     after the waiting samples are learnt from, so it sees the players the checkpoint then saves.
-    The row is logged before the checkpoint it describes."""
+    The row is logged before the checkpoint it describes. ``room`` (a CheckpointRoom) is asked
+    before each checkpoint's iterations are trained whether the disk can take that checkpoint."""
     from warpduel.learn.signals import deferred_stop
 
     metrics: dict = {}
     start = time.perf_counter()
     whole = True  # False while an iteration is half done (its state must not be saved)
+    window_starts = True  # the next iteration is the first one after a checkpoint (or of this process)
     with deferred_stop() as stop:
         try:
             while trainer.iteration < total:
+                if window_starts and room is not None:
+                    _refuse_a_checkpoint_that_would_not_fit(trainer, room, device)
+                window_starts = False
                 t0 = time.perf_counter()
                 whole = False
                 metrics = trainer.train_iteration()
@@ -127,7 +132,7 @@ def run_iterations(trainer, *, total: int, samples_per_iter: int, checkpoint_eve
                 metrics["train_time_s"] = time_offset_s + time.perf_counter() - start
                 extra_metrics(metrics)
                 late = time_limit_s is not None and time.perf_counter() - start > time_limit_s
-                halt = _ranks_agree_out_of_time(trainer.comm, late or stop.requested, device) \
+                halt = _any_rank(trainer.comm, late or stop.requested, device) \
                     if time_limit_s is not None or trainer.comm.world_size > 1 or stop.requested else False
                 checkpoint = trainer.iteration % checkpoint_every == 0 or trainer.iteration == total or halt
                 if checkpoint:
@@ -145,6 +150,7 @@ def run_iterations(trainer, *, total: int, samples_per_iter: int, checkpoint_eve
                     save_latest()
                     save_extra()
                     whole = True
+                    window_starts = True
                 if on_iteration is not None:
                     on_iteration(trainer.iteration, metrics)
                 if halt:
@@ -159,8 +165,24 @@ def run_iterations(trainer, *, total: int, samples_per_iter: int, checkpoint_eve
     return metrics
 
 
-def _ranks_agree_out_of_time(comm, mine: bool, device: torch.device) -> bool:
-    """Under DD-PPO clocks differ slightly; every rank stops once any rank is out of time."""
+def _refuse_a_checkpoint_that_would_not_fit(trainer, room, device: torch.device) -> None:
+    """Stop before training iterations whose checkpoint the disk cannot take (every rank at once)."""
+    short = room.check()
+    if trainer.comm.world_size > 1 and _any_rank(trainer.comm, short is not None, device):
+        short = short or "another rank's disk cannot take its checkpoint"
+    if short is None:
+        return
+    done = trainer.iteration
+    saved = (f"stopped before iteration {done + 1}; iteration {done} is saved, so nothing was lost" if done
+             else "stopped before the first iteration, so nothing was lost")
+    raise WarpduelError(f"{short}; {saved}",
+                        hint="free some space (or move the run) and continue with --resume" if done
+                        else "free some space or choose a --run-dir on another disk")
+
+
+def _any_rank(comm, mine: bool, device: torch.device) -> bool:
+    """Whether ``mine`` holds on any rank (under DD-PPO clocks and disks differ slightly: every rank
+    stops once any rank is out of time or room)."""
     flag = torch.tensor([float(mine)], device=device)
     comm.all_reduce_sum_(flag)
     return bool(flag.item() > 0)

@@ -28,6 +28,7 @@ from typing import Any, Callable
 import torch
 
 from warpduel.errors import WarpduelError
+from warpduel.learn.checkpoint_room import CheckpointRoom, first_checkpoint_estimate
 from warpduel.learn.loop import latest_checkpoint, run_iterations, start_or_resume
 from warpduel.learn.rundir import RunDir, _lock_run, config_to_dict
 
@@ -164,15 +165,16 @@ class Runner:
         if self._new_lr:
             trainer.set_lr(self.cfg.ppo.lr)
         config = config_to_dict(self.cfg)
+        room = CheckpointRoom(self.checkpoints, lambda: first_checkpoint_estimate(trainer.parts()))
         return run_iterations(
             trainer, total=self.cfg.iterations, samples_per_iter=trainer.samples_per_iter,
             checkpoint_every=self.cfg.checkpoint_every, device=torch.device(trainer.env.device),
-            save_latest=lambda: trainer.save(latest, config=config),
-            save_extra=save_extra if self.is_main else (lambda: None), extra_metrics=extra_metrics,
+            save_latest=room.measured(lambda: trainer.save(latest, config=config)),
+            save_extra=room.measured(save_extra) if self.is_main else (lambda: None), extra_metrics=extra_metrics,
             log=self.run.log if self.run is not None else None,
             on_iteration=on_iteration if self.is_main else None,
             evaluate=evaluate if self.is_main else None,
-            time_limit_s=time_limit_s, time_offset_s=time_offset_s, samples_offset=samples_done)
+            time_limit_s=time_limit_s, time_offset_s=time_offset_s, samples_offset=samples_done, room=room)
 
     def __enter__(self) -> Runner:
         return self
