@@ -48,3 +48,18 @@ def test_two_bouts_give_an_interval_as_wide_as_two_bouts_are_uncertain():
     t.add(0, 1, wins_i=0, wins_j=0, draws=400)
     _, lo, hi = elo_with_intervals(t, samples=200)
     assert (hi - lo).max() < 60
+
+
+def test_a_lopsided_record_is_inside_its_own_interval():
+    # a boxing round robin (warpduel eval, 10 bouts a pairing): one baseline lost all its bouts, the
+    # rest mostly drew. The resamples' prior pulls the lopsided records towards the middle, past the
+    # fitted ratings (1737 printed beside 1580–1720); the interval printed beside a rating must hold it
+    names = ["a", "b", "c", "d", "random", "imitation"]
+    t = Table.empty(names)
+    for i, j, wi, wj, d in [(0, 1, 0, 0, 10), (0, 2, 4, 0, 6), (0, 3, 1, 1, 8), (0, 5, 0, 0, 10),
+                            (1, 2, 10, 0, 0), (1, 3, 1, 0, 9), (1, 5, 0, 0, 10), (2, 3, 1, 4, 5),
+                            (2, 5, 0, 1, 9), (3, 5, 0, 1, 9)] + [(k, 4, 10, 0, 0) for k in (0, 1, 2, 3, 5)]:
+        t.add(i, j, wins_i=wi, wins_j=wj, draws=d)
+    elo, lo, hi = elo_with_intervals(t, samples=200, seed=777)
+    assert (lo <= elo).all() and (elo <= hi).all(), (lo, elo, hi)
+    assert elo[names.index("random")] == elo.min()

@@ -91,7 +91,11 @@ def elo_with_intervals(table: Table, samples: int = 200, seed: int = 0, level: f
                 w[i, j], w[j, i], d[i, j], d[j, i] = wi, wj, dd, dd
         boot[b] = fit_elo(w, d)
     alpha = (1.0 - level) / 2
-    return elo, np.quantile(boot, alpha, axis=0), np.quantile(boot, 1 - alpha, axis=0)
+    low, high = np.quantile(boot, alpha, axis=0), np.quantile(boot, 1 - alpha, axis=0)
+    # After a lopsided record (10 wins of 10) the prior's half bout of each outcome pulls every
+    # resample towards the middle, past the fit of the record itself: an interval that left out the
+    # rating printed beside it would read as a mistake, so it is widened to reach it.
+    return elo, np.minimum(low, elo), np.maximum(high, elo)
 
 
 def plot_table(table: Table, elo, low, high, out: Path, title: str) -> Path:
