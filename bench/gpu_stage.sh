@@ -6,6 +6,7 @@
 #   SPORT=boxing TR_MIN=8 bash bench/gpu_stage.sh transfer-one                one sport's transfer alone
 #   bash bench/gpu_stage.sh transfer-new      both sports afresh from the 240 Hz decoders, with bouts inside training
 #   bash bench/gpu_stage.sh boxing-ab         boxing afresh, the paper's reward against the falls-lose terms side by side
+#   bash bench/gpu_stage.sh boxing-fl         the falls-lose boxing arm alone (needs its store: it does not start fresh)
 # The *-pair stages train boxing and fencing as two processes at once: a run of 4096 worlds leaves
 # the GPU partly idle between kernel launches, so two runs share it well (samples/s of each run is
 # then lower than alone; `solo-ratio` measures one run alone against `bench` in the same call).
@@ -124,6 +125,13 @@ case ${1:-} in
       --set boxing.w_fall=100 --set boxing.w_knockdown=150 --set boxing.close_shaping=potential --set boxing.w_close=5 \
       --set boxing.close_k=1.0 > "$OUT/tb.txt" &
     wait; cat "$OUT/ta.txt" "$OUT/tb.txt"; rm -f "$OUT/ta.txt" "$OUT/tb.txt" ;;
+  boxing-fl)  # the falls-lose arm of boxing-ab alone (the paper arm answered its question in session 27):
+    # a run alone gets ~2.4x the samples/s of a pair; an evaluation every 60 iterations is ~10 % of the time
+    export KEYS=red/reward_mean,blue/reward_mean,eval/score
+    [ -f "$R/tr240_boxing_fl/config.toml" ] || [ -f campaign/gpu/tr240_boxing_fl/config.toml ] \
+      || { echo "boxing-fl resumes campaign/gpu/tr240_boxing_fl: carry that store"; exit 2; }
+    RESUME_EXTRA="${RESUME_EXTRA:-} --set eval.every=${EVAL_EVERY:-60}" train transfer boxing tr240_boxing_fl "${TR_MIN:-8}" \
+      --from "$(src pre_boxing)" --config $TR --pool-size 4 ;;
   transfer-one)  # one sport alone (SPORT, default boxing): a run alone gets ~2.4x the samples/s it gets in a pair
     sp=${SPORT:-boxing}; KEYS=red/reward_mean,blue/reward_mean train transfer "$sp" "tr_$sp" "${TR_MIN:-8}" \
       --from "$(src pre_$sp)" --config $TR --pool-size 4 ;;
