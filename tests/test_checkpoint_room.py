@@ -11,7 +11,7 @@ from collections import namedtuple
 import pytest
 import torch
 
-import warpduel.learn.checkpoint_room as checkpoint_room
+import warpduel.atomic as atomic
 from tests.test_pretrain import TINY_PPO, clip_file  # noqa: F401 (a fixture)
 from warpduel.errors import WarpduelError
 from warpduel.learn.checkpoint_room import SLACK_BYTES, CheckpointRoom, state_bytes
@@ -21,7 +21,7 @@ Usage = namedtuple("Usage", "total used free")
 
 
 def _disk_with(monkeypatch, free: int) -> None:
-    monkeypatch.setattr(checkpoint_room.shutil, "disk_usage", lambda path: Usage(free * 2, free, free))
+    monkeypatch.setattr(atomic.shutil, "disk_usage", lambda path: Usage(free * 2, free, free))
 
 
 def _cfg(clip_file, iterations):  # noqa: F811

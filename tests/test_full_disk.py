@@ -54,3 +54,34 @@ def test_results_to_a_full_disk_are_one_line():
     assert out.returncode == 2
     lines = [line for line in out.stderr.splitlines() if line.strip()]
     assert lines == ["warpduel error: writing the output: no space left on device"], lines[:5]
+
+
+def test_an_export_its_disk_cannot_take_is_refused_before_the_bout(tmp_path, monkeypatch, cli):
+    """The free-space figure is faked (a test may not fill a real disk); the size asked for is the
+    exporters' own estimate, checked against real exports below."""
+    from collections import namedtuple
+
+    import warpduel.atomic as atomic
+
+    usage = namedtuple("usage", "total used free")
+    monkeypatch.setattr(atomic.shutil, "disk_usage", lambda path: usage(10**9, 10**9 - 50_000, 50_000))
+    out = cli("fight", "--red", "random", "--blue", "random", "--duration", "20", "--device", "cpu",
+              "--export", tmp_path / "bout.usda")
+    assert out.returncode == 2
+    lines = [line for line in out.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1 and "free on its disk, and a 20 s export needs about" in lines[0], lines
+    assert "nothing was run" in lines[0] and "warpduel fight" not in out.stdout  # no bout was played
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("name", ["bout.usda", "bout.usdc", "bout.bvh"])
+def test_the_export_estimate_covers_a_real_export_without_asking_for_much_more(tmp_path, name, cli):
+    from warpduel.export import export_bytes
+
+    path = tmp_path / name
+    out = cli("fight", "--red", "imitation", "--blue", "imitation", "--duration", "2", "--device", "cpu",
+              "--export", path)
+    assert out.returncode == 0, out.stderr
+    written = sum(p.stat().st_size for p in tmp_path.iterdir())
+    estimate = export_bytes(path, 2 * 30 + 1)
+    assert written <= estimate <= 3 * written, (written, estimate)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import contextlib
 import errno
 import os
+import shutil
 import tempfile
 from pathlib import Path
 
@@ -30,6 +31,26 @@ def disk_full_as_error(path: str | Path):
         if e.errno in DISK_FULL:
             raise disk_full_error(path, e) from None
         raise
+
+
+def free_bytes(path: str | Path) -> int:
+    """Free space on the disk that ``path`` is (or will be, once its folders are made) written to."""
+    path = Path(path)
+    while not path.exists() and path != path.parent:
+        path = path.parent
+    return shutil.disk_usage(path).free
+
+
+def megabytes(n: float) -> str:
+    return f"{n / 1e6:,.0f} MB" if n >= 1e7 else f"{n / 1e6:.1f} MB"
+
+
+def check_free_space(path: str | Path, need: int, what: str) -> None:
+    """Fail before any work if the disk ``path`` is written to cannot take ``need`` bytes of ``what``."""
+    free = free_bytes(path)
+    if free < need:
+        raise WarpduelError(f"{path}: {megabytes(free)} free on its disk, and {what} needs about {megabytes(need)}; "
+                            "nothing was run", hint="free some space (or write elsewhere) and run it again")
 
 
 def check_output_path(path: str | Path, suffixes: tuple[str, ...] = ()) -> Path:

@@ -10,12 +10,13 @@ process it is estimated from the state the checkpoint will hold."""
 from __future__ import annotations
 
 import os
-import shutil
 from pathlib import Path
 from typing import Any, Callable
 
 import numpy as np
 import torch
+
+from warpduel.atomic import free_bytes, megabytes
 
 # Beside the checkpoint files: a metrics row, TensorBoard events, the evaluator's best/ record.
 SLACK_BYTES = 16 << 20
@@ -52,10 +53,6 @@ def _files(folder: Path) -> dict[str, tuple[int, int]]:
     return found
 
 
-def _mb(n: float) -> str:
-    return f"{n / 1e6:,.0f} MB" if n >= 1e7 else f"{n / 1e6:.1f} MB"
-
-
 class CheckpointRoom:
     """``check()`` before a checkpoint's iterations returns why that checkpoint would not fit (or
     None); ``measured(save)`` wraps each save a checkpoint makes, so that a check knows what the
@@ -74,14 +71,11 @@ class CheckpointRoom:
     def check(self) -> str | None:
         if self._written:
             self.save_bytes, self._written = self._written, 0
-        folder = self.folder
-        while not folder.exists() and folder != folder.parent:  # a fresh run's checkpoints/ comes at its first save
-            folder = folder.parent
-        free = shutil.disk_usage(folder).free
+        free = free_bytes(self.folder)  # a fresh run's checkpoints/ comes at its first save
         need = self.need_bytes()
         if free >= need:
             return None
-        return f"{self.folder}: {_mb(free)} free on its disk, and a checkpoint needs about {_mb(need)}"
+        return f"{self.folder}: {megabytes(free)} free on its disk, and a checkpoint needs about {megabytes(need)}"
 
     def measured(self, save: Callable[[], None]) -> Callable[[], None]:
         def save_and_measure() -> None:
