@@ -74,10 +74,12 @@ def test_an_export_its_disk_cannot_take_is_refused_before_the_bout(tmp_path, mon
     assert list(tmp_path.iterdir()) == []
 
 
-@pytest.mark.parametrize("name", ["bout.usda", "bout.usdc", "bout.bvh"])
+@pytest.mark.parametrize("name", ["bout.usda", "bout.usdc", "bout.bvh", "bout.viser"])
 def test_the_export_estimate_covers_a_real_export_without_asking_for_much_more(tmp_path, name, cli):
     from warpduel.export import export_bytes
 
+    if name.endswith(".viser"):
+        pytest.importorskip("viser")
     path = tmp_path / name
     out = cli("fight", "--red", "imitation", "--blue", "imitation", "--duration", "2", "--device", "cpu",
               "--export", path)
