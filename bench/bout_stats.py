@@ -13,7 +13,7 @@ from pathlib import Path
 
 # run from a checkout with any python3 (the numbers need no simulator): the package beside this folder
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from warpduel.bout_stats import summarize  # noqa: E402
+from warpduel.bout_stats import summarize
 
 __all__ = ["summarize"]
 

@@ -69,7 +69,8 @@ def main() -> None:
             for j, (c, p) in enumerate(zip(child, parent)):
                 d = (omega(sim, c) - omega(sim, p)) - (omega(ref, c) - omega(ref, p))
                 e_vel[j] += (d ** 2).sum(1).mean() / args.steps
-        print(json.dumps({"mode": mode, "noise": args.noise, "lead": args.lead, "reward_first5": round(float(np.mean(rewards[:5])), 4),
+        print(json.dumps({"mode": mode, "noise": args.noise, "lead": args.lead,
+                          "reward_first5": round(float(np.mean(rewards[:5])), 4),
                           "reward_all": round(float(np.mean(rewards)), 4), "e_vel": round(float(e_vel.mean()), 3),
                           "e_vel_by_joint": {j: round(float(v), 2) for j, v in
                                              sorted(zip(joints, e_vel), key=lambda x: -x[1])[:6]}}), flush=True)

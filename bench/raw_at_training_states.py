@@ -6,7 +6,9 @@ those states (the last substep of each of the rollout's control steps) and of th
 (the solver loop of a batch runs until its slowest world converges or hits the limit). On a CPU,
 ``--set sim.cpu_solver=mujoco-warp`` counts MuJoCo-Warp's (float32) iterations with its CPU kernels.
     python3 bench/raw_at_training_states.py [WORLDS] [STEPS] [--set sim.iterations=10 ...]"""
-import argparse, json, time
+import argparse
+import json
+import time
 
 import numpy as np
 import torch

@@ -3,7 +3,8 @@ Rolls 64 one-boxer imitation worlds out under exploration noise (σ 0.05 around 
 pose), then replays one control step of every world from its state, at every 5th step of the last
 two seconds, on one MjData, and prints the distribution of the most iterations any substep took.
     python3 bench/solver_iterations_cpu.py [SPORT]      (CPU only: the worlds' MuJoCo C batch)"""
-import json, sys
+import json
+import sys
 
 import mujoco
 import numpy as np

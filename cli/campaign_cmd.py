@@ -55,7 +55,8 @@ def keep_decoder_command(
 @campaign_app.command("players")
 def players_command(
     run_dir: Path = typer.Argument(..., help="A transfer run directory or campaign store (checkpoints/latest.pt)."),
-    dest: Path = typer.Option(None, "--out", "-o", help="Folder for the player files (default: RUN_DIR/checkpoints, where a live run keeps them)."),
+    dest: Path = typer.Option(None, "--out", "-o",
+                              help="Folder for the player files (default: RUN_DIR/checkpoints, where a live run keeps them)."),
 ) -> None:
     """Write player_red.pt / player_blue.pt from a transfer run's or store's latest checkpoint.
 

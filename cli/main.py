@@ -11,7 +11,6 @@ from pathlib import Path
 from typing import Optional
 
 import typer
-from rich import box
 from rich.console import Console
 from rich.table import Table
 
@@ -268,7 +267,8 @@ def pretrain(
     run_dir: Path = typer.Option(Path("runs/pretrain"), help="Run directory (config, metrics, checkpoints)."),
     resume: bool = typer.Option(False, help="Continue the run in --run-dir from its latest checkpoint."),
     seed: int = typer.Option(0, min=0, max=2**31 - 1, help="Seed for worlds, policy and PPO (ranks use seed + rank)."),
-    config: Optional[Path] = typer.Option(None, help="TOML file with overrides ([sim], [ppo], [policy], [imitation], [warm_start])."),
+    config: Optional[Path] = typer.Option(None,
+                                          help="TOML file with overrides ([sim], [ppo], [policy], [imitation], [warm_start])."),
     time_limit: Optional[float] = typer.Option(None, "--time-limit", help=_TIME_LIMIT_HELP),
     set_: list[str] = typer.Option([], "--set", help="Override one setting, e.g. --set ppo.lr=1e-4."),
 ) -> None:

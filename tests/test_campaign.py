@@ -13,13 +13,13 @@ from warpduel.players import read_decoder, resolve_decoder
 
 
 @pytest.fixture(scope="module")
-def run(clip_file, tmp_path_factory):  # noqa: F811
+def run(clip_file, tmp_path_factory):
     path = tmp_path_factory.mktemp("runs") / "pre"
     pretrain(_cfg(clip_file, 3), path)
     return path
 
 
-def test_pack_keeps_the_learner_and_resume_goes_on_from_it(run, clip_file, tmp_path):  # noqa: F811
+def test_pack_keeps_the_learner_and_resume_goes_on_from_it(run, clip_file, tmp_path):
     sizes = pack(run, tmp_path / "store")
     exact = pack(run, tmp_path / "store_fp32", half=False)
     big = pack(run, tmp_path / "store_adam", keep_optimizer=True, half=False)
@@ -189,7 +189,7 @@ def test_pack_refuses_a_folder_of_other_files(run, tmp_path):
     assert sorted(p.name for p in other.iterdir()) == ["holiday.jpg"]
 
 
-def test_a_pretrain_store_continues_at_another_number_of_worlds(run, clip_file, tmp_path):  # noqa: F811
+def test_a_pretrain_store_continues_at_another_number_of_worlds(run, clip_file, tmp_path):
     """A CPU lineage's store (64 worlds) continues on a GPU at 4096: a compact store has no env
     state to keep its size; a full run's resume keeps its worlds."""
     store = tmp_path / "store"
@@ -201,7 +201,7 @@ def test_a_pretrain_store_continues_at_another_number_of_worlds(run, clip_file, 
         pretrain(_cfg(clip_file, 5), run, resume=True, resume_changes=fewer)
 
 
-def test_resume_with_fewer_iterations_than_done_is_refused(run, clip_file, tmp_path):  # noqa: F811
+def test_resume_with_fewer_iterations_than_done_is_refused(run, clip_file, tmp_path):
     import shutil
 
     copy = tmp_path / "run"

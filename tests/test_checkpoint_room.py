@@ -24,7 +24,7 @@ def _disk_with(monkeypatch, free: int) -> None:
     monkeypatch.setattr(atomic.shutil, "disk_usage", lambda path: Usage(free * 2, free, free))
 
 
-def _cfg(clip_file, iterations):  # noqa: F811
+def _cfg(clip_file, iterations):
     return PretrainConfig(sport="boxing", worlds=4, iterations=iterations, seed=5, motion=(str(clip_file),),
                           checkpoint_every=1, ppo=TINY_PPO)
 
@@ -63,7 +63,7 @@ def test_state_bytes_counts_tensors_and_arrays_in_nested_state():
     assert state_bytes(state) == 40 + 24 + 40
 
 
-def test_a_fresh_run_on_a_disk_too_full_for_its_first_checkpoint_trains_nothing(clip_file, tmp_path, monkeypatch):  # noqa: F811
+def test_a_fresh_run_on_a_disk_too_full_for_its_first_checkpoint_trains_nothing(clip_file, tmp_path, monkeypatch):
     run = tmp_path / "run"
     _disk_with(monkeypatch, free=1 << 20)
     with pytest.raises(WarpduelError) as e:
@@ -77,7 +77,7 @@ def test_a_fresh_run_on_a_disk_too_full_for_its_first_checkpoint_trains_nothing(
     assert _rows(run) == [1]
 
 
-def test_a_disk_that_fills_mid_run_stops_it_at_its_last_checkpoint_and_resume_goes_on(clip_file, tmp_path, monkeypatch):  # noqa: F811
+def test_a_disk_that_fills_mid_run_stops_it_at_its_last_checkpoint_and_resume_goes_on(clip_file, tmp_path, monkeypatch):
     run = tmp_path / "run"
     pretrain(_cfg(clip_file, 2), run)
     written = sum(p.stat().st_size for p in (run / "checkpoints").iterdir() if p.is_file())
@@ -93,7 +93,7 @@ def test_a_disk_that_fills_mid_run_stops_it_at_its_last_checkpoint_and_resume_go
 
 
 @pytest.mark.parametrize("stage", ["pretrain", "transfer"])
-def test_the_first_estimate_covers_what_the_first_checkpoint_writes(stage, clip_file, tmp_path, monkeypatch):  # noqa: F811
+def test_the_first_estimate_covers_what_the_first_checkpoint_writes(stage, clip_file, tmp_path, monkeypatch):
     """The estimate before any save may be generous but must not be short of the real first save."""
     seen = {}
     real = CheckpointRoom.check

@@ -14,10 +14,10 @@ import pytest
 
 pytest.importorskip("viser", reason="viser is not installed: pip install -e '.[test]' (or '.[viewer]')")
 
-from warpduel.bout import bout_recording, load_player, run_bouts  # noqa: E402
-from warpduel.errors import WarpduelError  # noqa: E402
-from warpduel.export.render3d import COLOURS  # noqa: E402
-from warpduel.export.viser_bout import read_viser, write_bout_viser  # noqa: E402
+from warpduel.bout import bout_recording, load_player, run_bouts
+from warpduel.errors import WarpduelError
+from warpduel.export.render3d import COLOURS
+from warpduel.export.viser_bout import read_viser, write_bout_viser
 
 
 def _rgb(hex_colour):

@@ -19,7 +19,7 @@ from warpduel.motion.quat import quat_from_axis_angle, quat_rotate
 from warpduel.motion.retarget import read_mocap, retarget
 from warpduel.motion.rig import forward_kinematics, load_rig
 
-from tests.conftest import MOCAP, need_mocap  # noqa: E402
+from tests.conftest import MOCAP, need_mocap
 
 TAKE = MOCAP / "cmu_boxing" / "bvh" / "13_18.bvh"
 REFLECT = np.array([1.0, -1.0, 1.0])

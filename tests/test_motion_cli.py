@@ -18,7 +18,7 @@ except ImportError:  # run from a checkout without installing the package
 
 from warpduel.motion.clip import load_clips
 
-from tests.conftest import MOCAP, need_mocap  # noqa: E402
+from tests.conftest import MOCAP, need_mocap
 
 CMU_13_17 = MOCAP / "cmu_boxing" / "bvh" / "13_17.bvh"
 PNG = b"\x89PNG\r\n\x1a\n"

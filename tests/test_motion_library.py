@@ -17,8 +17,6 @@ except ImportError:  # run from a checkout without installing the package
 import warp as wp
 
 from warpduel.config import WorldConfig, sport_config
-
-BOXING = sport_config("boxing")
 from warpduel.errors import WarpduelError
 from warpduel.motion.clip import Clip
 from warpduel.motion.library import MotionLibrary
@@ -27,7 +25,9 @@ from warpduel.motion.quat import quat_conj, quat_from_axis_angle, quat_mul, quat
 from warpduel.motion.retarget import quat_slerp, read_mocap, retarget
 from warpduel.motion.rig import forward_kinematics, load_rig
 
-from tests.conftest import MOCAP, need_mocap  # noqa: E402
+from tests.conftest import MOCAP, need_mocap
+
+BOXING = sport_config("boxing")
 
 TAKE = MOCAP / "cmu_boxing" / "bvh" / "13_18.bvh"
 WORLDS = 4

@@ -20,7 +20,7 @@ from warpduel.motion.bvh import guess_scale, parse_bvh, read_bvh
 from warpduel.motion.mocap import CMU_TO_METRES, y_up_to_z_up
 from warpduel.motion.quat import quat_from_euler, quat_mul, quat_rotate, quat_to_matrix
 
-from tests.conftest import MOCAP as SHARED_MOCAP, need_mocap as need  # noqa: E402
+from tests.conftest import MOCAP as SHARED_MOCAP, need_mocap as need
 
 MOCAP = SHARED_MOCAP / "cmu_boxing"
 

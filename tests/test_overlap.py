@@ -109,7 +109,8 @@ def test_a_run_that_checkpoints_learns_what_one_that_does_not_learns(tmp_path):
         assert _equal(_params(trainer.behaviour), _params(straight.behaviour))
         # the update learnt at the checkpoint reports with iteration 3, where it belongs
         for w, g in zip(want[2:], got):
-            assert [w[k] for k in ("policy_loss", "approx_kl", "episode_return")] == [g[k] for k in ("policy_loss", "approx_kl", "episode_return")]
+            keys = ("policy_loss", "approx_kl", "episode_return")
+            assert [w[k] for k in keys] == [g[k] for k in keys]
 
 
 def test_the_decoupled_objective_is_plain_ppo_on_fresh_samples():

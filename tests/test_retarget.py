@@ -22,7 +22,7 @@ from warpduel.motion.quat import quat_conj, quat_from_euler, quat_mul, quat_rota
 from warpduel.motion.retarget import foot_heights, quat_to_rotvec, read_mocap, retarget
 from warpduel.motion.rig import forward_kinematics, load_rig
 
-from tests.conftest import MOCAP as SHARED_MOCAP, need_mocap  # noqa: E402
+from tests.conftest import MOCAP as SHARED_MOCAP, need_mocap
 
 MOCAP = SHARED_MOCAP / "cmu_boxing"
 TAKES = {

@@ -5,7 +5,6 @@ The same comparison on a real GPU: tests/test_cuda_graph.py."""
 
 from __future__ import annotations
 
-import dataclasses
 import warnings
 
 import pytest

@@ -14,7 +14,7 @@ from warpduel.track import evaluate_tracking
 
 
 @pytest.fixture(scope="module")
-def run(clip_file, tmp_path_factory):  # noqa: F811 - fixture
+def run(clip_file, tmp_path_factory):
     # a policy that stays at its initial mean pose: no learning step, no normaliser (whose
     # one-iteration statistics of a motionless clip would blow small input differences up)
     path = tmp_path_factory.mktemp("track") / "run"

@@ -61,7 +61,7 @@ def test_warm_start_fits_the_policy_to_the_reference_targets(moving):
     assert float(policy.obs_norm.count.min()) == 10 * 4 * 4  # normaliser fed by every rollout state
 
 
-def test_pretrain_warm_starts_fresh_runs_only(clip_file, tmp_path):  # noqa: F811 - fixture
+def test_pretrain_warm_starts_fresh_runs_only(clip_file, tmp_path):
     cfg = dataclasses.replace(_cfg(clip_file, 1), warm_start=WarmStartConfig(iterations=2, steps=3, minibatch_size=6))
     run = tmp_path / "r"
     seen = []
@@ -95,7 +95,7 @@ def test_shipped_short_recipes_parse_and_validate():
     assert tcfg.ppo.samples_per_iter(tcfg.worlds) == 4096 * 24 and tcfg.schedule.mode == "alternating"
 
 
-def test_ctrl_c_during_the_warm_start_leaves_no_run_behind(clip_file, tmp_path):  # noqa: F811 - fixture
+def test_ctrl_c_during_the_warm_start_leaves_no_run_behind(clip_file, tmp_path):
     cfg = dataclasses.replace(_cfg(clip_file, 1), warm_start=WarmStartConfig(iterations=2, steps=3, minibatch_size=6))
     run = tmp_path / "r"
 

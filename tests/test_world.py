@@ -9,9 +9,9 @@ import warp as wp
 
 from tests.conftest import PUNCH_DISTANCE, THRUST_DISTANCE
 from warpduel.config import WorldConfig, sport_config
+from warpduel.world import DuelWorld
 
 BOXING = sport_config("boxing")
-from warpduel.world import DuelWorld
 
 
 def _rest(world):

@@ -128,7 +128,8 @@ class MujocoCBatch:
         spec = mujoco.mjtState
         self._state_spec = spec.mjSTATE_FULLPHYSICS
         self.nstate = mujoco.mj_stateSize(m, self._state_spec)
-        self._qpos = slice(mujoco.mj_stateSize(m, spec.mjSTATE_TIME), mujoco.mj_stateSize(m, spec.mjSTATE_TIME | spec.mjSTATE_QPOS))
+        self._qpos = slice(mujoco.mj_stateSize(m, spec.mjSTATE_TIME),
+                           mujoco.mj_stateSize(m, spec.mjSTATE_TIME | spec.mjSTATE_QPOS))
         self._qvel = slice(self._qpos.stop, self._qpos.stop + m.nv)
 
         data = mujoco.MjData(m)

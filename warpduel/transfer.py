@@ -96,7 +96,8 @@ def physics_of_decoder(cfg: TransferConfig, decoder_path: Path, decoder: dict, r
         return cfg
     if not resume and wanted == SimConfig().dynamics():
         return dataclasses.replace(cfg, sim=with_dynamics(cfg.sim, learnt))
-    raise WarpduelError(f"{decoder_origin(decoder_path, decoder)}: learnt under other physics than this run ({describe_dynamics_difference(learnt, wanted)})",
+    difference = describe_dynamics_difference(learnt, wanted)
+    raise WarpduelError(f"{decoder_origin(decoder_path, decoder)}: learnt under other physics than this run ({difference})",
                         hint="leave sim.* at the defaults to take the decoder's, or pretrain under these settings")
 
 

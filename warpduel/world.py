@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 import warp as wp
 
-import warpduel.kernels  # noqa: E402,F401  (sets Warp to log warnings only)
+import warpduel.kernels  # noqa: F401  (sets Warp to log warnings only)
 
 from warpduel.character import CharacterInfo, inspect_character
 from warpduel.config import SimConfig, SportConfig, WorldConfig
@@ -25,7 +25,7 @@ from warpduel.kernels.pd import actions_to_targets
 from warpduel.kernels.reset import expand_world_mask, write_masked_joint_state
 from warpduel.learn.phase_clock import phase
 
-from warpduel.kernels.common import FREE_Q as FREE_COORDS, FREE_QD as FREE_DOFS  # noqa: E402,F401  the root's free joint
+from warpduel.kernels.common import FREE_Q as FREE_COORDS, FREE_QD as FREE_DOFS  # noqa: F401  the root's free joint
 
 
 @dataclass(frozen=True)
@@ -53,7 +53,7 @@ class Layout:
 
 
 def _import_newton():
-    import newton  # noqa: PLC0415  (heavy import kept out of CLI start-up)
+    import newton  # heavy: kept out of the CLI's start-up
 
     return newton
 

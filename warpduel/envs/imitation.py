@@ -144,8 +144,8 @@ class ImitationEnv:
         self.reward_fn.compute(sim_q, sim_qd, self._ref_q, self._ref_qd, w.body_state, self._ref_bs)
         c = self.cfg
         wp.launch(K.episode_flags, dim=self.num_envs,
-                  inputs=[self.reward_fn.reward, self.reward_fn.terms, w.body_state, w.fallen, self._clip, self._time, self._steps,
-                          self._durations, self._history, self.window, c.early_termination_min_reward,
+                  inputs=[self.reward_fn.reward, self.reward_fn.terms, w.body_state, w.fallen, self._clip, self._time,
+                          self._steps, self._durations, self._history, self.window, c.early_termination_min_reward,
                           c.horizon, int(c.terminate_on_fall)],
                   outputs=[self._terminated, self._truncated, self._done, self._diverged])
         self._observe()

@@ -141,7 +141,6 @@ def view_box(body_q: np.ndarray, margin: float = 1.2):
 def frame_camera(ax, body_q: np.ndarray, margin: float = 1.2) -> None:
     """Look horizontally across the players' line from slightly above; frame both with ``margin``."""
     roots = body_q[:, 0, :3].astype(np.float64)
-    centre = roots.mean(0)
     d = roots[-1, :2] - roots[0, :2] if len(roots) > 1 else np.array([1.0, 0.0])
     azim = np.degrees(np.arctan2(d[1], d[0])) - 90.0 if np.linalg.norm(d) > 1e-6 else -90.0
     (x0, x1), (y0, y1) = view_box(body_q, margin)

@@ -108,8 +108,9 @@ def upgrade_ppo_settings(ppo: dict[str, Any], worlds: int | None) -> dict[str, A
     files): ``samples_per_iter`` becomes
     ``steps_per_env`` = samples_per_iter // worlds (what those runs collected per world on one
     process; a DD-PPO run of W ranks had collected W times fewer, and resumes with its per-rank
-    worlds' rollout W times longer — every run of that time was single-process), and the never-read ``horizon`` is dropped (the env's ``imitation.horizon`` is the
-    episode limit). Anything else is left for the usual unknown-key check."""
+    worlds' rollout W times longer — every run of that time was single-process), and the never-read
+    ``horizon`` is dropped (the env's ``imitation.horizon`` is the episode limit). Anything else is
+    left for the usual unknown-key check."""
     if "value_norm" not in ppo and "value_norm_rate" not in ppo and _SAVED_BY_EVERY_RUN <= set(ppo):
         ppo = {**ppo, "value_norm": False}
     if "samples_per_iter" not in ppo and "horizon" not in ppo:

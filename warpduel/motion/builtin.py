@@ -104,7 +104,7 @@ def _shape_volume(shape) -> float:
 def builtin_rig(sport: str) -> CharacterRig:
     """The sport's shipped character as a :class:`CharacterRig`, from :mod:`warpduel.skeleton`
     (no USD, no Newton). Link order as Newton imports the file: depth first, children by name."""
-    from .. import skeleton  # noqa: PLC0415
+    from .. import skeleton
 
     spec = skeleton.CHARACTERS[_motion(sport).character]()
     by_name = {link.name: link for link in spec.links}

@@ -55,14 +55,14 @@ def load_input(spec: str | Path, joint_map: str | Path | None = None, name: str 
                smooth_s: float = 0.0) -> LoadedInput:
     """Read and (for mocap) retarget one input (``smooth_s``: see MotionConfig). Raises
     :class:`MotionError` / :class:`WarpduelError`."""
-    from . import builtin  # noqa: PLC0415
+    from . import builtin
 
     spec = str(spec)
     if joint_map is not None and (spec.startswith(BUILTIN_PREFIX) or Path(spec).suffix.lower() == ".npz"):
         raise WarpduelError(f"--joint-map retargets motion capture (.bvh, .amc); {spec} is already in the "
                             "character's joints", hint="drop --joint-map for it")
     if joint_map is not None and not isinstance(joint_map, dict):
-        from .joint_map import load_joint_map  # noqa: PLC0415
+        from .joint_map import load_joint_map
 
         load_joint_map(joint_map)  # unreadable: its own error, naming the map rather than the motion file
     if spec.startswith(BUILTIN_PREFIX):
@@ -96,8 +96,8 @@ def load_input(spec: str | Path, joint_map: str | Path | None = None, name: str 
     if suffix not in MOTION_SUFFIXES:
         raise MotionError(spec, f"unknown motion file type {path.suffix!r}",
                           hint="use .bvh, .amc (+ .asf), .npz clip files or builtin:boxing / builtin:fencing")
-    from .config import MotionConfig  # noqa: PLC0415
-    from .retarget import read_mocap, retarget  # noqa: PLC0415
+    from .config import MotionConfig
+    from .retarget import read_mocap, retarget
 
     mocap = read_mocap(path)
     rig = builtin.builtin_rig("boxing")
@@ -122,7 +122,7 @@ def _clip_limit_frames(clip: Clip, rig: CharacterRig) -> dict[str, int]:
 
 def clip_stats(clip: Clip, rig: CharacterRig) -> dict:
     """Foot and root heights of one clip, from forward kinematics."""
-    from .retarget import foot_heights  # noqa: PLC0415
+    from .retarget import foot_heights
 
     pos, rot, _, _ = forward_kinematics(rig, clip.joint_q)
     feet = foot_heights(rig, pos, rot)

@@ -99,10 +99,10 @@ def render_filmstrip(
     """Write the filmstrip of ``clip`` between ``start`` and ``end`` seconds to ``output``.
 
     The image is written to a temporary file in the same folder and renamed into place."""
-    import matplotlib  # noqa: PLC0415
+    import matplotlib
 
     matplotlib.use("Agg", force=True)
-    import matplotlib.pyplot as plt  # noqa: PLC0415
+    import matplotlib.pyplot as plt
 
     if frames < 1:
         raise WarpduelError("--frames must be at least 1")

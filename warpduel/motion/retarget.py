@@ -139,8 +139,8 @@ def read_mocap(path: str | Path, asf: str | Path | None = None) -> Mocap:
     """A .bvh file, or a CMU .amc with its .asf (default: ``<subject>.asf`` next to the .amc).
 
     A BVH's frame 0 is dropped when all its rotations are exactly zero (a cgspeed T-pose)."""
-    from .asf_amc import read_asf_amc  # noqa: PLC0415
-    from .bvh import read_bvh  # noqa: PLC0415
+    from .asf_amc import read_asf_amc
+    from .bvh import read_bvh
 
     path = Path(path)
     suffix = path.suffix.lower()

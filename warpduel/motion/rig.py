@@ -89,7 +89,7 @@ def _transform_parts(t) -> tuple[np.ndarray, np.ndarray]:
 
 def rig_from_builder(builder, path: str, foot_shapes: set[str]) -> CharacterRig:
     """Read a one-character Newton ModelBuilder (``add_usd`` of the character file)."""
-    import newton  # noqa: PLC0415
+    import newton
 
     jt = newton.JointType
     names = tuple(label.rsplit("/", 1)[-1] for label in builder.body_label)
@@ -156,9 +156,9 @@ def rig_from_builder(builder, path: str, foot_shapes: set[str]) -> CharacterRig:
 
 @lru_cache(maxsize=8)
 def _load(path: str) -> CharacterRig:
-    import newton  # noqa: PLC0415
+    import newton
 
-    from ..character import inspect_character  # noqa: PLC0415
+    from ..character import inspect_character
 
     info = inspect_character(path)
     builder = newton.ModelBuilder()
@@ -169,7 +169,7 @@ def _load(path: str) -> CharacterRig:
 
 def load_rig(character: str | Path = "boxer.usda") -> CharacterRig:
     """The rig of a character USD (a path, or a shipped asset name like ``"boxer.usda"``)."""
-    from ..config import _resolve_asset  # noqa: PLC0415
+    from ..config import _resolve_asset
 
     return _load(str(_resolve_asset(str(character))))
 

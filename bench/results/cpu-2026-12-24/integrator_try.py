@@ -19,8 +19,8 @@ def _with_integrator(self, *a, **k):
 
 newton.solvers.SolverMuJoCo.__init__ = _with_integrator
 sys.path.insert(0, "bench")
-import physics_settings as ps  # noqa: E402
-from warpduel.config import SimConfig  # noqa: E402
+import physics_settings as ps
+from warpduel.config import SimConfig
 
 sim = SimConfig(physics_hz=int(os.environ.get("HZ", 240)))
 m = ps._world(ps.BOXING, sim, "cpu").batch.mj_model  # MuJoCo's C library: the CPU default
