@@ -205,7 +205,7 @@ def _check_optional(f: dataclasses.Field, value: Any, what: str) -> None:
 
 
 SEED_MAX = 2**31 - 1
-# Worlds one process simulates: 8,192 two-player worlds fill an H200 (README's bench rows); far more
+# Worlds one process simulates: 8,192 two-player worlds fill an H200 (docs/performance.md's bench rows); far more
 # than this never fits in memory, and a typo (--bouts 100000000) would otherwise run until killed.
 MAX_WORLDS = 65_536
 MAX_SIMULATED_S = 3600.0  # one bout or tracking run: an hour of simulated time
