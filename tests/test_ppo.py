@@ -384,20 +384,20 @@ def test_a_diverged_update_stops_before_anything_is_saved(tmp_path):
             with torch.no_grad():
                 next(policy.parameters()).fill_(float("nan"))
 
-    import warpduel.learn.ppo as ppo_module
+    import warpduel.learn.trainer as trainer_module
 
-    real_init = ppo_module.Trainer.__init__
+    real_init = trainer_module.Trainer.__init__
 
     def spy_init(self, env, policy, *args, **kwargs):
         poison.trainer_policy = policy
         real_init(self, env, policy, *args, **kwargs)
 
-    ppo_module.Trainer.__init__ = spy_init
+    trainer_module.Trainer.__init__ = spy_init
     try:
         with pytest.raises(WarpduelError, match="diverged"):
             pretrain(cfg, tmp_path / "run", on_iteration=poison)
     finally:
-        ppo_module.Trainer.__init__ = real_init
+        trainer_module.Trainer.__init__ = real_init
     saved = torch.load(tmp_path / "run" / "checkpoints" / "latest.pt", weights_only=True)
     assert saved["iteration"] == 2
     assert all(torch.isfinite(v).all() for v in saved["state"]["policy"].values() if v.is_floating_point())

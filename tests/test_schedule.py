@@ -9,7 +9,7 @@ import torch
 
 from warpduel.errors import WarpduelError
 from warpduel.learn.config import PPOConfig
-from warpduel.learn.ppo import Trainer
+from warpduel.learn.trainer import Trainer
 from warpduel.learn.schedule import TransferSchedule
 from tests.toy_env import ToyConfig, ToyReachEnv
 from warpduel.policy import Policy, PolicyConfig

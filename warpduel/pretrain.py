@@ -147,7 +147,7 @@ def pretrain(cfg: PretrainConfig, run_dir: str | Path, *, device: str = "cpu", r
              on_warm_start: Callable[[int, dict], None] | None = None,
              resume_changes: dict | None = None) -> PretrainResult:
     """``resume_changes``: settings a resumed run changes (see warpduel.learn.runner.resumed_config)."""
-    from warpduel.learn.ppo import Trainer
+    from warpduel.learn.trainer import Trainer
     from warpduel.learn.runner import Runner, resumed_config
 
     from warpduel.learn.checkpoint import is_compact

@@ -1,17 +1,19 @@
 """Learning: PPO / DD-PPO on batched device envs.
 
 Modules, one concern each: ``config`` (PPOConfig), ``normalizer`` (mergeable running statistics),
-``rollout`` (env protocol, buffer, GAE, collector), ``ppo`` (update and trainer), ``selfplay``
-(two-player trainer), ``loop`` and ``runner`` (the iteration loop and the stage setup both
-training stages share), ``distributed`` (torch.distributed helpers), ``checkpoint`` (atomic,
-exact-resume files). The toy env the tests learn on is ``tests/toy_env.py``.
+``rollout`` (env protocol, buffer, GAE, collector), ``ppo`` (the update), ``trainer`` (one rank's
+iteration: collect, learn, normalise), ``selfplay`` (two-player trainer), ``loop`` and ``runner``
+(the iteration loop and the stage setup both training stages share), ``distributed``
+(torch.distributed helpers), ``checkpoint`` (atomic, exact-resume files). The toy env the tests
+learn on is ``tests/toy_env.py``.
 """
 
 from warpduel.learn.checkpoint import load_checkpoint, read_checkpoint, save_checkpoint
 from warpduel.learn.config import PPOConfig
 from warpduel.learn.distributed import Communicator, DistContext, init_distributed, rank_seed, seed_everything
 from warpduel.learn.normalizer import Moments, RunningNormalizer
-from warpduel.learn.ppo import PPO, Trainer
+from warpduel.learn.ppo import PPO
+from warpduel.learn.trainer import Trainer
 from warpduel.learn.rollout import Collector, RolloutBuffer, VecEnv, compute_gae
 
 __all__ = [

@@ -24,7 +24,7 @@ from warpduel.learn.config import PPOConfig
 from warpduel.learn.distributed import Communicator, rank_seed
 from warpduel.learn.phase_clock import phase as clocked
 from warpduel.learn.pool import OpponentPool, PoolConfig
-from warpduel.learn.ppo import Trainer, phase_timer
+from warpduel.learn.trainer import Trainer, phase_timer
 from warpduel.learn.schedule import TransferSchedule
 
 SEAT_NAMES = ("red", "blue")
