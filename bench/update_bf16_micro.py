@@ -4,15 +4,9 @@ import time
 
 import torch
 
-from warpduel.policy import Policy, PolicyConfig
+from update_micro_setup import minibatch_setup
 
-torch.set_num_threads(1)
-torch.manual_seed(0)
-p = Policy(700, PolicyConfig.for_sport("boxing"))
-opt = torch.optim.Adam(p.parameters(), lr=1e-5, fused=True)
-obs = torch.randn(256, 700)
-om = torch.full((256, 8), 1 / 8)
-act = torch.randn(256, 51)
+p, opt, obs, om, act = minibatch_setup(1)
 
 
 def step(bf):
