@@ -113,10 +113,11 @@ def fight_command(
         players[0].name, players[1].name = f"{players[0].name} (red)", f"{players[1].name} (blue)"
     if export is not None:  # a bout is not played for a file its disk could not take
         from warpduel.atomic import check_free_space
+        from warpduel.bout import players_physics
         from warpduel.config import SimConfig
         from warpduel.export import export_bytes
 
-        control_hz = next((p.sim["control_hz"] for p in players if p.sim and "control_hz" in p.sim), SimConfig().control_hz)
+        control_hz = (players_physics(players, mixed_physics) or {}).get("control_hz", SimConfig().control_hz)
         check_free_space(export, export_bytes(export, int(duration * control_hz) + 1, skeleton), f"a {duration:g} s export")
     device = _device(device)
 
