@@ -77,8 +77,9 @@ def _worker(rank: int, init_file: str, out_dir: str) -> None:
             refused = str(err)
         torch.save({**_snapshot(policy, ppo, metrics), "reduced": reduced, "overlap_refused": refused},
                    os.path.join(out_dir, f"rank{rank}.pt"))
+        shutdown()  # waits for the other rank before either tears its connections down
     finally:
-        shutdown()
+        shutdown(wait_for_peers=False)  # after an error only; a no-op once left
 
 
 def _single() -> dict:

@@ -102,9 +102,16 @@ def init_distributed(
     return DistContext(rank, world_size, local_rank, dev, backend)
 
 
-def shutdown() -> None:
-    if dist.is_initialized():
-        dist.destroy_process_group()
+def shutdown(*, wait_for_peers: bool = True) -> None:
+    """Leave the process group. On a normal exit every rank first waits for the others: a rank
+    that tears its gloo connections down while a peer is still using them can abort that peer
+    (SIGABRT, "terminate called without an active exception"). After an error, ``wait_for_peers
+    = False`` leaves at once (a peer that died would make the barrier wait for its timeout)."""
+    if not dist.is_initialized():
+        return
+    if wait_for_peers:
+        dist.barrier()
+    dist.destroy_process_group()
 
 
 def rank_seed(seed: int, rank: int) -> int:

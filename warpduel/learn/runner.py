@@ -187,3 +187,6 @@ class Runner:
             if self._made_lock:
                 (self.run_path / ".lock").unlink(missing_ok=True)
             self._lock.close()
+        from warpduel.learn.distributed import shutdown
+
+        shutdown(wait_for_peers=exc[0] is None)  # torchrun ranks leave together (a no-op in one process)
