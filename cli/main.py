@@ -325,6 +325,9 @@ def transfer(
     enc_only_iters: int = typer.Option(300, help="Alternating: decoder frozen for this many iterations first."),
     alternate_every: int = typer.Option(50, help="Alternating: then switch e2e/enc-only every this many iterations."),
     shared_policy: bool = typer.Option(False, help="One policy for both players instead of one each."),
+    init_players: list[Path] = typer.Option([], "--init-players", help="Start a new run's players from player "
+                                            "files (e.g. the shipped ones) instead of a fresh encoder: one for "
+                                            "every seat, or red's then blue's; --from names their decoder."),
     pool_size: int = typer.Option(0, help="Opponent pool: keep this many past snapshots of each player (every "
                                   "pool.every = 50 iterations) and let them play a quarter of the worlds "
                                   "(pool.fraction); 0 = off."),
@@ -344,7 +347,7 @@ def transfer(
     if config is not None:
         cfg = config_from_toml(config, cfg)
     flags = _given(ctx, sport=sport, source=str(source or ""), worlds=worlds, iterations=iterations, seed=seed,
-                   shared_policy=shared_policy)
+                   shared_policy=shared_policy, init_players=tuple(str(p) for p in init_players))
     pool = _given(ctx, pool_size=pool_size)
     plan = _given(ctx, schedule=schedule, enc_only_iters=enc_only_iters, alternate_every=alternate_every)
     plan = {("mode" if k == "schedule" else k): v for k, v in plan.items()}  # as TransferSchedule names them
@@ -359,7 +362,7 @@ def transfer(
         plan = {"enc_only_iters": enc_only_iters, "alternate_every": alternate_every, **plan}
     schedule_flags = {"schedule": plan} if plan else {}
     changes = _resume_changes(ctx, resume, config, set_, cfg, sport="sport", source="source", worlds="worlds",
-                              seed="seed", shared_policy="shared_policy", pool_size="pool.size",
+                              seed="seed", shared_policy="shared_policy", init_players="init_players", pool_size="pool.size",
                               flag_changes=schedule_flags)
     if not resume:
         cfg.validate()

@@ -334,3 +334,61 @@ def test_campaign_players_gives_a_stores_players_to_fight(tmp_path, cli):
     torch.save(latest, store / "checkpoints" / "latest.pt")
     res = cli("campaign", "players", str(store))
     assert res.returncode != 0 and "holds no player policy" in res.stderr and "Traceback" not in res.stderr
+
+
+def _player(tmp_path, name, sport="boxing", sim=None, **policy):
+    """A player file as transfer saves one, with weights unlike any fresh policy's; by default under
+    the physics of ``_decoder``'s file, which records none (the legacy 480 Hz)."""
+    from warpduel.config import dynamics_of
+    from warpduel.players import save_player
+    from warpduel.sports import get
+
+    torch.manual_seed(len(name))
+    obs_dim = get(sport).obs_dim
+    player = Policy(obs_dim, PolicyConfig.for_sport(sport, action_std=0.1, **policy))
+    with torch.no_grad():
+        for p in player.parameters():
+            p.add_(torch.randn_like(p))
+    return save_player(tmp_path / f"{name}.pt", sport, obs_dim, player, sim=sim or dynamics_of(None)), player
+
+
+def test_init_players_start_each_seat_from_its_file_and_a_resume_keeps_the_checkpoint(tmp_path, cli):
+    """--init-players RED BLUE: a new run's seats start from those files (their decoders too, not
+    --from's); enc-only training leaves the decoders as the files had them; --resume continues from
+    the checkpoint."""
+    path, _ = _decoder(tmp_path, "boxing")
+    red, red_policy = _player(tmp_path, "red")
+    blue, blue_policy = _player(tmp_path, "blue_player")
+    run = tmp_path / "run"
+    args = ("--from", str(path), "--worlds", "2", "--seed", "1", "--run-dir", str(run), "--device", "cpu", *TINY)
+    out = cli("transfer", *args, "--iterations", "1", "--init-players", str(red), "--init-players", str(blue))
+    assert out.returncode == 0, out.stderr
+    for seat, start in (("red", red_policy), ("blue", blue_policy)):
+        saved = torch.load(run / "checkpoints" / f"player_{seat}.pt", weights_only=True)["state_dict"]
+        for k, v in start.decoder.state_dict().items():
+            assert torch.equal(saved[f"decoder.{k}"], v), (seat, k)
+    before = torch.load(run / "checkpoints" / "player_red.pt", weights_only=True)["state_dict"]
+    out = cli("transfer", *args, "--iterations", "2", "--resume")
+    assert out.returncode == 0, out.stderr
+    after = torch.load(run / "checkpoints" / "player_red.pt", weights_only=True)["state_dict"]
+    assert any(not torch.equal(after[k], before[k]) for k in before if k.startswith("encoder"))
+
+
+def test_init_players_refuses_wrong_counts_physics_and_architecture_before_writing(tmp_path):
+    from warpduel.config import SimConfig
+
+    path, _ = _decoder(tmp_path, "boxing")
+    red, _ = _player(tmp_path, "red")
+    base = TransferConfig(sport="boxing", source=str(path), worlds=2, iterations=1)
+    with pytest.raises(WarpduelError, match="2 player files for the shared policy"):
+        transfer(dataclasses.replace(base, shared_policy=True, init_players=(str(red), str(red))), tmp_path / "a")
+    other_hz, _ = _player(tmp_path, "hz", sim=SimConfig().dynamics())  # 240 Hz under a 480 Hz decoder
+    with pytest.raises(WarpduelError, match="other physics than this run"):
+        transfer(dataclasses.replace(base, init_players=(str(other_hz),)), tmp_path / "b")
+    wide, _ = _player(tmp_path, "wide", num_experts=4)
+    with pytest.raises(WarpduelError, match="another policy than --from's decoder gives .*num_experts 4 vs 8"):
+        transfer(dataclasses.replace(base, init_players=(str(wide),)), tmp_path / "c")
+    fencer, _ = _player(tmp_path, "fencer", sport="fencing")
+    with pytest.raises(WarpduelError, match="a fencing player, not boxing"):
+        transfer(dataclasses.replace(base, shared_policy=True, init_players=(str(fencer),)), tmp_path / "d")
+    assert not any((tmp_path / d).exists() for d in "abcd")

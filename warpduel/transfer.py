@@ -33,6 +33,11 @@ class TransferConfig:
     iterations: int = 2000
     seed: int = 0
     shared_policy: bool = False
+    # a new run's players start from these player files instead of a fresh encoder over --from's decoder:
+    # one file for every seat (or the shared policy), or red's then blue's (--init-players; ignored on resume,
+    # whose checkpoint holds the players). Optimiser, schedule and pool start afresh (docs/training.md#
+    # starting-from-players).
+    init_players: tuple[str, ...] = ()
     checkpoint_every: int = 50
     # every this many iterations (a multiple of checkpoint_every) also keep the players as
     # checkpoints/players/ITERATION/player_SEAT.pt, to bout past iterations: self-play's training
@@ -75,6 +80,10 @@ class TransferConfig:
         self.schedule.validate()
         self.pool.validate()
         self.eval.validate()
+        if len(self.init_players) > (1 if self.shared_policy else 2):
+            raise WarpduelError(f"init_players: {len(self.init_players)} player files for "
+                                f"{'the shared policy' if self.shared_policy else 'two seats'}",
+                                hint="pass one file (every seat starts from it) or, without --shared-policy, red's and blue's")
         if self.pool.enabled:
             if self.shared_policy:
                 raise WarpduelError("the opponent pool needs one policy per player",
@@ -165,6 +174,7 @@ def transfer(cfg: TransferConfig, run_dir: str | Path, *, device: str = "cpu", r
     cfg = physics_of_decoder(cfg, decoder_path, decoder, resume)
     # read and checked before any world is built: a bad anchor fails now, not at the first evaluation
     anchors = load_anchors(cfg.eval, cfg.sport, decoder_path, cfg.sim.dynamics()) if cfg.eval.enabled else None
+    starting_players = read_starting_players(cfg, decoder_path, decoder) if cfg.init_players and not resume else []
     with Runner(cfg, run_dir, device=device, resume=resume, resume_changes=resume_changes) as runner:
         env = make_competition_env(cfg.sport, num_envs=cfg.worlds, device=runner.device, seed=runner.seed,
                                    sim=cfg.sim, config=cfg.rules())
@@ -172,6 +182,8 @@ def transfer(cfg: TransferConfig, run_dir: str | Path, *, device: str = "cpu", r
         n_policies = 1 if cfg.shared_policy else 2
         policies = [build_player_policy(cfg.sport, env.obs_dim, env.body_dim, env.action_dim, decoder_path,
                                         decoder, env.device) for _ in range(n_policies)]
+        for policy, state in zip(policies, starting_players):
+            policy.load_state_dict(state)  # (a float16 player widens to float32 here)
         trainer = SelfPlayTrainer(env, policies, cfg.ppo, cfg.schedule, seed=cfg.seed, comm=runner.comm,
                                   pool=cfg.pool)
         evaluate = None
@@ -195,6 +207,35 @@ def transfer(cfg: TransferConfig, run_dir: str | Path, *, device: str = "cpu", r
         metrics = runner.train(trainer, save_extra=save_players, extra_metrics=lambda m: m.update(env.consume_stats()),
                                on_iteration=on_iteration, time_limit_s=time_limit_s, evaluate=evaluate)
     return TransferResult(runner.run_path, trainer.iteration, metrics)
+
+
+def read_starting_players(cfg: TransferConfig, decoder_path: Path, decoder: dict) -> list[dict]:
+    """The weights ``cfg.init_players`` give each policy (one per seat, or the shared one), read and
+    checked before any world is built: each file must be a player of this sport and architecture
+    that learnt under this run's physics."""
+    from warpduel.config import describe_dynamics_difference, dynamics_of
+    from warpduel.players import read_player
+    from warpduel.sports import get
+
+    sport = get(cfg.sport)  # the sizes as the worlds will have them (no world needed)
+    expected = build_player_policy(cfg.sport, sport.obs_dim, decoder["decoder"]["body_dim"], sport.action_dim,
+                                   decoder_path, decoder, "cpu").cfg
+    paths = [Path(p) for p in cfg.init_players]
+    states = []
+    for path in paths * (1 if cfg.shared_policy else 3 - len(paths)):
+        player, meta = read_player(path, cfg.sport, sport.obs_dim, sport.action_dim)
+        learnt, wanted = dynamics_of(meta), cfg.sim.dynamics()
+        if learnt != wanted:
+            raise WarpduelError(f"{path}: learnt under other physics than this run "
+                                f"({describe_dynamics_difference(learnt, wanted)})",
+                                hint="pass the --from decoder the players were trained on")
+        if player.cfg != expected:
+            mine, theirs = player.cfg.to_dict(), expected.to_dict()
+            differ = ", ".join(f"{k} {mine[k]} vs {theirs[k]}" for k in mine if mine[k] != theirs.get(k))
+            raise WarpduelError(f"{path}: another policy than --from's decoder gives ({differ})",
+                                hint="pass the --from decoder the players were trained on")
+        states.append(player.state_dict())
+    return states
 
 
 def export_players(run_dir: str | Path, dest: str | Path | None = None) -> list[Path]:
