@@ -11,7 +11,7 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from warpduel import sports
+from warpduel.cli.options import Sport, Device
 from warpduel.errors import WarpduelError
 
 console = Console()
@@ -28,11 +28,11 @@ def _parse_worlds(text: str) -> list[int]:
 
 
 def bench_command(
-    sport: str = typer.Option("boxing", help=sports.help_text()),
+    sport: Sport = "boxing",
     worlds: Optional[str] = typer.Option(None, help="Comma-separated world counts "
                                          "(default: 1024,4096,8192 on a GPU, 2,8 on the CPU)."),
     players: int = typer.Option(2, help="Characters per world: 2 for bouts, 1 as in imitation pretraining."),
-    device: Optional[str] = typer.Option(None, help="cpu or cuda:N (default: the GPU when present, else cpu)."),
+    device: Device = None,
     steps: int = typer.Option(0, help="Timed control steps per measurement (default: 200 on GPU, 5 on CPU).",
                                show_default=False),
     character: Optional[Path] = typer.Option(

@@ -12,6 +12,7 @@ import typer
 from rich.console import Console
 from rich.table import Table as RichTable
 
+from warpduel.cli.options import Sport, Device, SEED_RANGE
 from warpduel import sports
 from warpduel.config import check_worlds
 from warpduel.errors import WarpduelError
@@ -55,7 +56,7 @@ def _device(device: Optional[str]) -> str:
 
 
 def fight_command(
-    sport: str = typer.Option("boxing", help=sports.help_text()),
+    sport: Sport = "boxing",
     red: Optional[str] = typer.Option(None, help="Red player: a player_*.pt from `warpduel transfer`, `random` or "
                                       "`imitation` (motor skills without tactics: the shipped decoder under an "
                                       "untrained task encoder; `imitation:RUN` takes RUN's decoder, a pretrain run, "
@@ -73,8 +74,8 @@ def fight_command(
     start_distance: Optional[float] = typer.Option(None, help="Metres between the players at the start, for "
                                                    "drills at close range (default: the sport's official "
                                                    "distance, boxing 2, fencing 4)."),
-    seed: int = typer.Option(0, min=0, max=2**31 - 1, help="Seed for start poses and the random baseline."),
-    device: Optional[str] = typer.Option(None, help="cpu or cuda:N (default: the GPU when present)."),
+    seed: int = typer.Option(0, **SEED_RANGE, help="Seed for start poses and the random baseline."),
+    device: Device = None,
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object per bout."),
     mixed_physics: bool = typer.Option(False, "--mixed-physics", help="Play players that learnt under different "
                                        "physics settings anyway (under red's); refused otherwise."),
@@ -234,14 +235,14 @@ def eval_command(
                                             "SEAT@ITERATION (with the run's path when several runs are given). Every "
                                             "pairing plays at once: pick a few iterations of a long run. The random "
                                             "baseline and, when the sport ships one, the imitation-only policy are added."),
-    sport: str = typer.Option("boxing", help=sports.help_text()),
+    sport: Sport = "boxing",
     bouts: int = typer.Option(10, help="Bouts per pairing (sides swap after half), in parallel worlds."),
     duration: Optional[float] = typer.Option(None, help="Bout length in seconds (default: the sport's official one)."),
     start_distance: Optional[float] = typer.Option(None, help="Metres between the players at the start, e.g. boxers "
                                                    "at close range (default: the sport's official distance)."),
     output: Optional[Path] = typer.Option(None, "-o", "--output", help="Plot the table and Elo ratings (.png, .pdf, .svg)."),
-    seed: int = typer.Option(0, min=0, max=2**31 - 1, help="Seed for start poses and the random baseline."),
-    device: Optional[str] = typer.Option(None, help="cpu or cuda:N (default: the GPU when present)."),
+    seed: int = typer.Option(0, **SEED_RANGE, help="Seed for start poses and the random baseline."),
+    device: Device = None,
     as_json: bool = typer.Option(False, "--json", help="Print the table and ratings as one JSON object."),
     mixed_physics: bool = typer.Option(False, "--mixed-physics", help="Pit players that learnt under different "
                                        "physics settings anyway (under the first one's); refused otherwise."),

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import os
 import sys
@@ -12,7 +11,7 @@ from typing import Optional
 import typer
 from rich.console import Console
 
-from warpduel import sports
+from warpduel.cli.options import Sport, Device, SEED_RANGE
 from warpduel import __version__
 from warpduel.errors import WarpduelError
 
@@ -101,16 +100,16 @@ _TIME_LIMIT_HELP = "Stop after the iteration that ends past this many minutes (c
 @app.command()
 def pretrain(
     ctx: typer.Context,
-    sport: str = typer.Option("boxing", help=sports.help_text()),
+    sport: Sport = "boxing",
     motion: list[Path] = typer.Option([], "--motion", help="Motion to imitate: .bvh, .amc, .npz, a directory or "
                                       "builtin:SPORT (repeatable). Default: the sport's built-in clips."),
     mirror: bool = typer.Option(False, help="Add left/right mirrored copies of every clip."),
     worlds: int = typer.Option(4096, help="Simulated worlds (one character each) per process."),
     iterations: int = typer.Option(4000, help="PPO iterations (the authors' ~4000); with --resume, the new total."),
-    device: Optional[str] = typer.Option(None, help="cpu or cuda (default: the GPU when present)."),
+    device: Device = None,
     run_dir: Path = typer.Option(Path("runs/pretrain"), help="Run directory (config, metrics, checkpoints)."),
     resume: bool = typer.Option(False, help="Continue the run in --run-dir from its latest checkpoint."),
-    seed: int = typer.Option(0, min=0, max=2**31 - 1, help="Seed for worlds, policy and PPO (ranks use seed + rank)."),
+    seed: int = typer.Option(0, **SEED_RANGE, help="Seed for worlds, policy and PPO (ranks use seed + rank)."),
     config: Optional[Path] = typer.Option(None,
                                           help="TOML file with overrides ([sim], [ppo], [policy], [imitation], [warm_start])."),
     time_limit: Optional[float] = typer.Option(None, "--time-limit", help=_TIME_LIMIT_HELP),
@@ -120,20 +119,16 @@ def pretrain(
 
     Launch on several GPUs with: torchrun --nproc-per-node K -m warpduel.cli pretrain ...
     """
-    from warpduel.config import parse_overrides, read_toml
+    from warpduel.config import layered_settings, read_toml
     from warpduel.pretrain import PretrainConfig, apply_overrides, pretrain as run_pretrain
 
-    # defaults < --config TOML < the flags given < --set; the sport first (the flag's, else the
-    # file's), so that a [policy] table starts from that sport's defaults (fencing: 4 experts)
+    # the sport first (the flag's, else the file's), so that a [policy] table starts from that
+    # sport's defaults (fencing: 4 experts)
     given = _given(ctx, sport=sport, worlds=worlds, iterations=iterations, seed=seed,
                    motion=tuple(str(m) for m in motion), mirror=mirror)
     from_file = read_toml(config) if config is not None else {}
-    cfg = PretrainConfig(sport=given.get("sport", from_file.get("sport", PretrainConfig.sport)))
-    if config is not None:
-        cfg = apply_overrides(cfg, {k: v for k, v in from_file.items() if not (k == "sport" and "sport" in given)},
-                              str(config))
-    cfg = dataclasses.replace(cfg, **given)
-    cfg = apply_overrides(cfg, parse_overrides(set_), "--set")
+    base = PretrainConfig(sport=given.get("sport", from_file.get("sport", PretrainConfig.sport)))
+    cfg = layered_settings(base, apply_overrides, file=from_file, file_name=str(config), flags=given, sets=set_)
     changes = _resume_changes(ctx, resume, config, set_, cfg, sport="sport", worlds="worlds", seed="seed",
                               motion="motion", mirror="mirror")
     if not resume:
@@ -158,11 +153,11 @@ def pretrain(
 @app.command()
 def transfer(
     ctx: typer.Context,
-    sport: str = typer.Option("boxing", help=sports.help_text()),
+    sport: Sport = "boxing",
     source: Optional[Path] = typer.Option(None, "--from", help="The pretrain run (directory, checkpoint or decoder.pt)."),
     worlds: int = typer.Option(4096, help="Simulated bouts (two players each) per process."),
     iterations: int = typer.Option(2000, help="PPO iterations; with --resume, the new total."),
-    device: Optional[str] = typer.Option(None, help="cpu or cuda (default: the GPU when present)."),
+    device: Device = None,
     run_dir: Path = typer.Option(Path("runs/transfer"), help="Run directory (config, metrics, checkpoints)."),
     resume: bool = typer.Option(False, help="Continue the run in --run-dir from its latest checkpoint."),
     schedule: str = typer.Option("alternating", help="enc-only, e2e or alternating (the paper's)."),
@@ -175,7 +170,7 @@ def transfer(
     pool_size: int = typer.Option(0, help="Opponent pool: keep this many past snapshots of each player (every "
                                   "pool.every = 50 iterations) and let them play a quarter of the worlds "
                                   "(pool.fraction); 0 = off."),
-    seed: int = typer.Option(0, min=0, max=2**31 - 1, help="Seed for worlds, policies and PPO."),
+    seed: int = typer.Option(0, **SEED_RANGE, help="Seed for worlds, policies and PPO."),
     config: Optional[Path] = typer.Option(None, help="TOML file with overrides ([sim], [ppo], [schedule], "
                                           "[pool], [eval], [boxing] or [fencing] rules)."),
     time_limit: Optional[float] = typer.Option(None, "--time-limit", help=_TIME_LIMIT_HELP),
@@ -183,23 +178,17 @@ def transfer(
                                    "eval.every=50 plays bouts every 50 iterations into the metrics."),
 ) -> None:
     """Stage 2: reuse the imitation motor decoder; train a task encoder per player by self-play."""
-    from warpduel.config import parse_overrides, replace_from_mapping
-    from warpduel.transfer import TransferConfig, config_from_toml, transfer as run_transfer
+    from warpduel.config import layered_settings, read_toml
+    from warpduel.transfer import TransferConfig, apply_overrides, transfer as run_transfer
 
-    # defaults < --config TOML < the flags given < --set
-    cfg = TransferConfig()
-    if config is not None:
-        cfg = config_from_toml(config, cfg)
     flags = _given(ctx, sport=sport, source=str(source or ""), worlds=worlds, iterations=iterations, seed=seed,
                    shared_policy=shared_policy, init_players=tuple(str(p) for p in init_players))
     pool = _given(ctx, pool_size=pool_size)
     plan = _given(ctx, schedule=schedule, enc_only_iters=enc_only_iters, alternate_every=alternate_every)
     plan = {("mode" if k == "schedule" else k): v for k, v in plan.items()}  # as TransferSchedule names them
-    cfg = dataclasses.replace(
-        cfg, **flags,
-        pool=dataclasses.replace(cfg.pool, **{"size": v for v in pool.values()}),
-        schedule=dataclasses.replace(cfg.schedule, **plan))
-    cfg = replace_from_mapping(cfg, parse_overrides(set_), "--set")
+    flags.update({"pool": {"size": v for v in pool.values()}} if pool else {}, **({"schedule": plan} if plan else {}))
+    cfg = layered_settings(TransferConfig(), apply_overrides, file=read_toml(config) if config is not None else None,
+                           file_name=str(config), flags=flags, sets=set_)
     # the schedule flags are changes a resume may make (below --set, as for a new run); a constant
     # schedule drops the alternation's saved numbers, which only apply to alternating
     if plan.get("mode", "alternating") != "alternating":

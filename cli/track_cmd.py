@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Optional
 
 import typer
 from rich.console import Console
 from rich.table import Table
 
+from warpduel.cli.options import Device, SEED_RANGE
 from warpduel.cli.fight_cmd import _bout_progress, _device
 
 console = Console()
@@ -22,8 +22,8 @@ def track_command(
     seconds: float = typer.Option(20.0, help="Simulated seconds per world (episodes are censored here)."),
     noise: bool = typer.Option(False, "--noise/--no-noise",
                                help="Add the training exploration noise (default: the mean action)."),
-    seed: int = typer.Option(0, min=0, max=2**31 - 1, help="Seed for the start states (and the noise)."),
-    device: Optional[str] = typer.Option(None, help="cpu or cuda (default: the GPU when present)."),
+    seed: int = typer.Option(0, **SEED_RANGE, help="Seed for the start states (and the noise)."),
+    device: Device = None,
     as_json: bool = typer.Option(False, "--json", help="Print the result as one JSON object."),
 ) -> None:
     """Play an imitation policy from reference-state starts: per-step imitation reward, its error

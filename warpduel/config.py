@@ -12,7 +12,7 @@ import tomllib
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 from warpduel.errors import WarpduelError
 
@@ -189,6 +189,20 @@ def replace_from_mapping(cfg: Any, values: dict[str, Any], where: str) -> Any:
                 value = type(current)(value)
             changes[key] = value
     return dataclasses.replace(cfg, **changes)
+
+
+def layered_settings(base: Any, apply: Callable[[Any, dict, str], Any], *, file: dict | None = None,
+                     file_name: str = "", flags: dict | None = None, sets: list[str] = ()) -> Any:
+    """A command's settings in the one order every command uses: ``base`` (the defaults) < the
+    TOML ``file`` (--config) < the ``flags`` the user typed (nested like the TOML) < ``--set``
+    items. ``apply(cfg, mapping, where)`` applies one layer (a stage's own, e.g. with the upgrades
+    of settings older runs saved), and names ``where`` a bad key or value came from."""
+    cfg = base
+    for layer, where in ((file, file_name or "--config"), (flags, "the command's flags"),
+                         (parse_overrides(list(sets)), "--set")):
+        if layer:
+            cfg = apply(cfg, layer, where)
+    return cfg
 
 
 def _check_optional(f: dataclasses.Field, value: Any, what: str) -> None:
