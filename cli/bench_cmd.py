@@ -13,6 +13,7 @@ from rich.table import Table
 
 from warpduel.cli.options import Sport, Device
 from warpduel.errors import WarpduelError
+from warpduel.stages import STAGES, parse_stages
 
 console = Console()
 
@@ -47,7 +48,7 @@ def bench_command(
     iterations: int = typer.Option(3, help="--train: timed PPO iterations per stage (one more warms up)."),
     profile: Optional[Path] = typer.Option(None, help="--train: write torch.profiler's table of each stage's "
                                            "second iteration to this text file (CUDA kernels on a GPU)."),
-    stages: str = typer.Option("pretrain,transfer", help="--train: which short trainings to time, comma-separated "
+    stages: str = typer.Option(",".join(STAGES), help="--train: which short trainings to time, comma-separated "
                                "(a transfer simulates its decoder's physics: time other --set sim.KEY=VALUE on pretrain alone)."),
 ) -> None:
     """Time the raw Newton control step and the full world step in one run; print both and their ratio.
@@ -93,10 +94,8 @@ def bench_command(
                                         ("--players", players != 2), ("sport.… settings", "sport" in overrides
                                                                         or cfg.sport != sport_config(sport)))
                if given]
-    chosen = [x.strip() for x in stages.split(",") if x.strip()]
-    if not chosen or any(x not in ("pretrain", "transfer") for x in chosen) or len(set(chosen)) < len(chosen):
-        raise WarpduelError(f"--stages takes pretrain and/or transfer, comma-separated, got {stages!r}")
-    if tuple(chosen) != ("pretrain", "transfer") and not train:
+    chosen = parse_stages(stages)
+    if chosen != tuple(STAGES) and not train:
         raise WarpduelError("--stages chooses the trainings of --train", hint="add --train")
     if train and ignored:
         raise WarpduelError(f"--train trains the shipped {sport} character with its own rollouts; "
@@ -129,7 +128,7 @@ def bench_command(
 
 def _bench_train(sport: str, worlds: Optional[str], device: str, iterations: int, sim, as_json: bool,
                  profile: Optional[Path] = None, ppo: Optional[dict] = None,
-                 stages: tuple = ("pretrain", "transfer")) -> None:
+                 stages: tuple = tuple(STAGES)) -> None:
     from warpduel.bench_train import _ppo, bench_training
     from warpduel.cli.main import _limit_cpu_threads
 

@@ -27,6 +27,7 @@ from pathlib import Path
 from warpduel.config import SimConfig, replace_from_mapping, sport_config
 from warpduel.learn.config import PPOConfig
 from warpduel.learn.phase_clock import PHASES, PhaseClock
+from warpduel.stages import STAGES
 
 
 @dataclass
@@ -188,7 +189,7 @@ def bench_transfer(sport: str, worlds: int, device: str, iterations: int, steps:
                 _Profile(profile, f"transfer {sport}, {worlds} worlds, {device}", device), device, iterations, cfg.sim)
 
 
-def bench_training(sport: str, worlds: int, device: str, *, stages=("pretrain", "transfer"), iterations: int = 3,
+def bench_training(sport: str, worlds: int, device: str, *, stages=tuple(STAGES), iterations: int = 3,
                    steps: int = 24, raw_steps: int = 5, sim: SimConfig | None = None, profile: Path | None = None,
                    ppo: dict | None = None):
     """Yield one :class:`TrainBenchRow` per stage; ``profile``: append each stage's profile table there;
@@ -199,8 +200,8 @@ def bench_training(sport: str, worlds: int, device: str, *, stages=("pretrain", 
     if "transfer" in stages:
         _transfer_config(sport, worlds, iterations, steps, sim, ppo)  # physics the decoder refuses: before any stage
     for stage in stages:
-        players = 1 if stage == "pretrain" else 2
-        run = bench_pretrain if stage == "pretrain" else bench_transfer
+        players = STAGES[stage].players
+        run = {"pretrain": bench_pretrain, "transfer": bench_transfer}[stage]
         rates = run(sport, worlds, device, iterations, steps, sim, profile, ppo)
         # the raw step of the physics the stage trained under (a transfer takes its decoder's)
         phases = rates["phases"]

@@ -37,9 +37,17 @@ from warpduel.learn.rundir import RunDir, _lock_run, config_to_dict
 # of what it saved (worlds, sport, policy, physics, seed stay as saved). The transfer schedule only
 # says which iterations train the decoder: a campaign may, e.g., freeze a drifting decoder from here.
 # The in-training evaluation only plays bouts beside the training (transfer's [eval]).
-RESUMABLE_CHANGES = ("ppo", "checkpoint_every", "keep_players_every", "boxing", "fencing", "schedule", "eval")
+# (and each registered sport's rules section, [boxing] / [fencing]: see resumable_changes)
+RESUMABLE_CHANGES = ("ppo", "checkpoint_every", "keep_players_every", "schedule", "eval")
 # Fields of the other sections that do not change what is simulated: how many cores step it.
 RESUMABLE_FIELDS = {"sim": ("cpu_threads",)}
+
+
+def resumable_changes() -> tuple[str, ...]:
+    """The settings a resumed run may change: :data:`RESUMABLE_CHANGES` and every sport's rules."""
+    from warpduel import sports
+
+    return RESUMABLE_CHANGES + sports.names()
 
 
 def _changes_only_free_fields(saved: Any, changed: Any, section: str) -> bool:
@@ -77,11 +85,11 @@ def resumed_config(cfg: Any, run_dir: str | Path, resume: bool, read: Callable[[
     changes = {k: v for k, v in changes.items() if trials[k] != saved}
     if not changes:
         return saved
-    fixed = sorted(k for k in set(changes) - set(RESUMABLE_CHANGES) - set(also)
+    fixed = sorted(k for k in set(changes) - set(resumable_changes()) - set(also)
                    if not _changes_only_free_fields(saved, trials[k], k))
     if fixed:
         raise WarpduelError(f"--resume keeps {', '.join(fixed)} as {run_dir} saved them",
-                            hint=f"a resumed run may change {', '.join(RESUMABLE_CHANGES + also)}, "
+                            hint=f"a resumed run may change {', '.join(resumable_changes() + also)}, "
                                  + ", ".join(f"{k}.{f}" for k, fs in RESUMABLE_FIELDS.items() for f in fs)
                                  + "; start a new run for the rest")
     return apply(saved, changes, "--resume changes")
