@@ -250,8 +250,9 @@ def eval_command(
     """Round robin between checkpoints and the baselines (random; imitation-only when shipped):
     W/D/L matrix and Elo with 95% CIs."""
     from warpduel.atomic import check_output_path
-    from warpduel.bout import IMITATION, RANDOM, check_duration, check_sport, competition_config, decided_by, \
-        load_player, round_robin_pairs, run_bouts, shipped_policy, tournament_table
+    from warpduel.bout import IMITATION, RANDOM, check_duration, check_sport, competition_config, load_player, \
+        run_bouts, shipped_policy
+    from warpduel.tournament import decided_by, round_robin_pairs, tournament_table
     from warpduel.player_specs import expand
     from warpduel.tournament import FEW_BOUTS, elo_with_intervals, plot_table
 

@@ -13,7 +13,8 @@ import pytest
 import torch
 
 from warpduel.sports import get as get_sport
-from warpduel.bout import load_player, round_robin_pairs, run_bouts, bout_recording
+from warpduel.bout import load_player, run_bouts, bout_recording
+from warpduel.tournament import round_robin_pairs
 from warpduel.export.usd_bout import PLAYER_SCOPES, write_bout_usd
 from warpduel.policy import Policy, PolicyConfig
 
@@ -259,7 +260,8 @@ def test_eval_takes_a_runs_kept_players_by_iteration(tmp_path, capsys, monkeypat
 
 
 def test_decided_by_names_the_most_decisive_reason():
-    from warpduel.bout import BoutResult, decided_by
+    from warpduel.bout import BoutResult
+    from warpduel.tournament import decided_by
 
     def bout(winner, reasons):
         return BoutResult(0, "a", "b", winner, reasons, 1.0, 30, [0, 0], [[], []], [False, False], 1.0)

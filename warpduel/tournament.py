@@ -10,8 +10,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from warpduel.bout import BoutResult, RunResult
 
 
 ELO_SCALE = 400.0 / np.log(10.0)
@@ -130,3 +134,48 @@ def plot_table(table: Table, elo, low, high, out: Path, title: str) -> Path:
     fig.suptitle(title)
     fig.tight_layout()
     return save_figure(fig, out)
+
+
+# ---- round robins of bouts (warpduel.bout plays them; these pair the players and tally the results)
+def round_robin_pairs(n_players: int, bouts: int) -> tuple[list[tuple[int, int]], list[tuple[int, int]]]:
+    """Every unordered pairing i < j, ``bouts`` worlds each: the first half i red, the rest j red.
+
+    Returns (pairs per world as (red, blue), the (i, j) pairing of each world)."""
+    pairs, pairing = [], []
+    for i in range(n_players):
+        for j in range(i + 1, n_players):
+            for b in range(bouts):
+                pairs.append((i, j) if b < (bouts + 1) // 2 else (j, i))
+                pairing.append((i, j))
+    return pairs, pairing
+
+
+# what decided a bout, most decisive first (a bout's end can carry several reasons)
+DECIDERS = ("touch", "rear_limit", "draw", "fall", "out_of_arena", "stuck", "too_close", "time", "diverged")
+
+
+def decided_by(bouts: list[BoutResult]) -> dict[str, dict[str, int]]:
+    """{deciding reason: {winner: count}} over ``bouts``: how each result came about."""
+    from warpduel.bout import SIDES  # (here, not above: the ratings need no simulator)
+
+    out: dict[str, dict[str, int]] = {}
+    for b in bouts:
+        why = next((r for r in DECIDERS if r in b.reasons), "unfinished")
+        kind = "win" if b.winner in SIDES else b.winner
+        out.setdefault(why, {}).setdefault(kind, 0)
+        out[why][kind] += 1
+    return out
+
+
+def tournament_table(names: list[str], run: RunResult, pairs, pairing):
+    """W/D/L table of a round robin; a bout with no result counts as a draw."""
+    from warpduel.bout import SIDES
+
+    table = Table.empty(names)
+    for b, (red, blue), (i, j) in zip(run.bouts, pairs, pairing):
+        if b.winner in SIDES:
+            won = red if b.winner == "red" else blue
+            table.add(i, j, int(won == i), int(won == j), 0)
+        else:
+            table.add(i, j, 0, 0, 1)
+    return table
