@@ -15,6 +15,10 @@ shape centres) as (link, offset in the link frame).
 Per-step reward terms are written unweighted into ``terms[row, T_*]``; the sport judges
 (kernels/boxing.py, kernels/fencing.py) fill ``T_MATCH`` and ``T_PENALTY`` (already weighted,
 summed over the penalties that fired) and :func:`finish_step` combines them.
+
+(Why ~460 lines in one module: the row layout, the stat / reason constants and the kernels every
+sport's env runs share them; a sport's own rules live in kernels/<sport>.py. Fencing's trigger
+column and its reason flags are still named here: issue 41's "one home per sport" is not done.)
 """
 
 import warp as wp

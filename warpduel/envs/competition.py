@@ -47,6 +47,9 @@ r_close's d is the exact closest *surface* distance between own striker shapes a
 target shapes, each treated as its core segment (capsule axis; a sphere's centre) minus its
 radius, clamped at 0 (boxes, which the shipped characters do not tag, would be centre points
 with their smallest half extent as radius).
+
+(Why ~450 lines in one module: a fifth of it is this docstring, the step protocol and the
+observation layout written down where they are built; the sports' own parts are envs/<sport>.py.)
 """
 
 from __future__ import annotations

@@ -30,6 +30,9 @@ physics put it, and its angles are kept as simulated (reported, not clipped, whe
    feet end within the tolerance of the floor.
 6. **Velocities** by central differences (one-sided at the ends), in Newton's joint_qd convention:
    root COM linear velocity and angular velocity (world), angle rates.
+
+(Why ~470 lines in one module: the steps above, one function each, in the order they run; the
+joint map, the rig and the readers are their own modules.)
 """
 
 from __future__ import annotations
