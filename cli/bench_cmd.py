@@ -39,8 +39,9 @@ def bench_command(
     character: Optional[Path] = typer.Option(
         None, help="A character USD of your own (same conventions as assets/usd/boxer.usda)."),
     config: Optional[Path] = typer.Option(None, help="TOML file with [sim] / [sport] overrides."),
-    set_: list[str] = typer.Option([], "--set", help="Override one setting, e.g. --set sim.use_mujoco_contacts=false "
-                                    "(with --train also ppo.KEY=VALUE, e.g. --set ppo.cuda_graph=false)."),
+    set_: list[str] = typer.Option([], "--set", metavar="KEY=VALUE",
+                                   help="Override one setting, e.g. --set sim.use_mujoco_contacts=false "
+                                   "(with --train also ppo.KEY=VALUE, e.g. --set ppo.cuda_graph=false)."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object per row instead of a table."),
     train: bool = typer.Option(False, "--train", help="Instead: a short pretraining and transfer on this device "
                                "(default 4096 worlds on a GPU, 64 on the CPU); samples/s, the raw step rate "

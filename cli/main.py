@@ -101,7 +101,7 @@ _TIME_LIMIT_HELP = "Stop after the iteration that ends past this many minutes (c
 def pretrain(
     ctx: typer.Context,
     sport: Sport = "boxing",
-    motion: list[Path] = typer.Option([], "--motion", help="Motion to imitate: .bvh, .amc, .npz, a directory or "
+    motion: list[Path] = typer.Option([], "--motion", metavar="FILE", help="Motion to imitate: .bvh, .amc, .npz, a directory or "
                                       "builtin:SPORT (repeatable). Default: the sport's built-in clips."),
     mirror: bool = typer.Option(False, help="Add left/right mirrored copies of every clip."),
     worlds: int = typer.Option(4096, help="Simulated worlds (one character each) per process."),
@@ -113,7 +113,7 @@ def pretrain(
     config: Optional[Path] = typer.Option(None,
                                           help="TOML file with overrides ([sim], [ppo], [policy], [imitation], [warm_start])."),
     time_limit: Optional[float] = typer.Option(None, "--time-limit", help=_TIME_LIMIT_HELP),
-    set_: list[str] = typer.Option([], "--set", help="Override one setting, e.g. --set ppo.lr=1e-4."),
+    set_: list[str] = typer.Option([], "--set", metavar="KEY=VALUE", help="Override one setting, e.g. --set ppo.lr=1e-4."),
 ) -> None:
     """Stage 1: learn one imitation policy that tracks the motion clips (PPO; DD-PPO under torchrun).
 
@@ -164,7 +164,7 @@ def transfer(
     enc_only_iters: int = typer.Option(300, help="Alternating: decoder frozen for this many iterations first."),
     alternate_every: int = typer.Option(50, help="Alternating: then switch e2e/enc-only every this many iterations."),
     shared_policy: bool = typer.Option(False, help="One policy for both players instead of one each."),
-    init_players: list[Path] = typer.Option([], "--init-players", help="Start a new run's players from player "
+    init_players: list[Path] = typer.Option([], "--init-players", metavar="FILE", help="Start a new run's players from player "
                                             "files (e.g. the shipped ones) instead of a fresh encoder: one for "
                                             "every seat, or red's then blue's; --from names their decoder."),
     pool_size: int = typer.Option(0, help="Opponent pool: keep this many past snapshots of each player (every "
@@ -174,7 +174,7 @@ def transfer(
     config: Optional[Path] = typer.Option(None, help="TOML file with overrides ([sim], [ppo], [schedule], "
                                           "[pool], [eval], [boxing] or [fencing] rules)."),
     time_limit: Optional[float] = typer.Option(None, "--time-limit", help=_TIME_LIMIT_HELP),
-    set_: list[str] = typer.Option([], "--set", help="Override one setting, e.g. --set ppo.lr=1e-4; --set "
+    set_: list[str] = typer.Option([], "--set", metavar="KEY=VALUE", help="Override one setting, e.g. --set ppo.lr=1e-4; --set "
                                    "eval.every=50 plays bouts every 50 iterations into the metrics."),
 ) -> None:
     """Stage 2: reuse the imitation motor decoder; train a task encoder per player by self-play."""

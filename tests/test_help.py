@@ -36,6 +36,8 @@ def test_help_fits_80_columns_with_whole_option_names(helps):
         assert "…" not in text and "│" not in text, command  # nothing cut, no boxed panels
         for option in re.findall(r"^\s+(--[a-z][a-z0-9-]*)", text, flags=re.M):
             assert not option.endswith("-"), (command, option)
+        # a repeatable option says what one value is (FILE, KEY=VALUE), not its Python type
+        assert not re.search(r"--[a-z][a-z0-9-]* <list\[", text), command
 
 
 def test_a_default_in_the_text_is_not_contradicted(helps):
