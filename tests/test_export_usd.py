@@ -7,7 +7,7 @@ import pytest
 from pxr import Usd, UsdGeom
 
 from warpduel.errors import WarpduelError
-from warpduel.export.usd_bout import BoutRecording, write_bout_usd
+from warpduel.export.usd_bout import BoutRecording, frame_time, write_bout_usd
 
 
 def _record(world, frames=5, seed=0):
@@ -34,8 +34,9 @@ def test_export_matches_simulation(fixture, request, tmp_path):
     stage = Usd.Stage.Open(str(path))
     assert UsdGeom.GetStageUpAxis(stage) == UsdGeom.Tokens.z
     assert UsdGeom.GetStageMetersPerUnit(stage) == 1.0
-    assert stage.GetTimeCodesPerSecond() == 30
-    assert (stage.GetStartTimeCode(), stage.GetEndTimeCode()) == (0, 4)
+    # 24 time codes a second (what Blender plays), the 30 Hz frames at their times: frame 4 at 3.2
+    assert stage.GetTimeCodesPerSecond() == stage.GetFramesPerSecond() == 24
+    assert (stage.GetStartTimeCode(), stage.GetEndTimeCode()) == (0, 3.2)
     data = stage.GetRootLayer().customLayerData["warpduel"]
     assert data["sport"] == world.sport.name and data["result"]["reason"] == "time"
     assert stage.GetPrimAtPath("/World/Arena").GetChildren()
@@ -46,7 +47,7 @@ def test_export_matches_simulation(fixture, request, tmp_path):
             t_attr = prim.GetAttribute("xformOp:translate")
             assert len(t_attr.GetTimeSamples()) == 5
             for f in (0, 4):
-                m = UsdGeom.Xformable(prim).ComputeLocalToWorldTransform(f)
+                m = UsdGeom.Xformable(prim).ComputeLocalToWorldTransform(frame_time(f, rec.fps))
                 np.testing.assert_allclose(np.array(m.ExtractTranslation()), rec.body_q[f, p, l, :3], atol=1e-5)
                 q = m.ExtractRotationQuat()
                 sim_q = rec.body_q[f, p, l, 3:7]

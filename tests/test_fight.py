@@ -15,7 +15,7 @@ import torch
 from warpduel.sports import get as get_sport
 from warpduel.bout import load_player, run_bouts, bout_recording
 from warpduel.tournament import round_robin_pairs
-from warpduel.export.usd_bout import PLAYER_SCOPES, write_bout_usd
+from warpduel.export.usd_bout import PLAYER_SCOPES, frame_time, write_bout_usd
 from warpduel.policy import Policy, PolicyConfig
 
 REPO = Path(__file__).resolve().parents[1]
@@ -52,9 +52,9 @@ def _check_stage(path, body_q=None, players=2):
     stage = Usd.Stage.Open(str(path))
     assert UsdGeom.GetStageUpAxis(stage) == UsdGeom.Tokens.z
     assert UsdGeom.GetStageMetersPerUnit(stage) == 1.0
-    assert stage.GetTimeCodesPerSecond() == 30.0
+    assert stage.GetTimeCodesPerSecond() == 24.0  # Blender's rate; the 30 Hz frames at their times
     frames = int(stage.GetRootLayer().customLayerData["warpduel"]["frames"])
-    assert frames >= 2 and stage.GetEndTimeCode() == frames - 1
+    assert frames >= 2 and stage.GetEndTimeCode() == pytest.approx((frames - 1) * 24 / 30)
     if body_q is not None:
         assert body_q.shape[0] == frames
     links = [c for c in stage.GetPrimAtPath(f"/World/{PLAYER_SCOPES[0]}").GetChildren() if c.IsA(UsdGeom.Xform)]
@@ -69,8 +69,8 @@ def _check_stage(path, body_q=None, players=2):
             assert t_op.GetAttr().GetNumTimeSamples() == frames and o_op.GetAttr().GetNumTimeSamples() == frames
             if body_q is not None:
                 for f in range(frames):
-                    t = np.array(t_op.Get(f))
-                    q = o_op.Get(f)
+                    t = np.array(t_op.Get(frame_time(f, 30)))
+                    q = o_op.Get(frame_time(f, 30))
                     q = np.array([*q.GetImaginary(), q.GetReal()])
                     np.testing.assert_allclose(t, body_q[f, p, l, :3], atol=1e-6)
                     np.testing.assert_allclose(q, body_q[f, p, l, 3:7], atol=1e-6)
@@ -481,7 +481,7 @@ def test_skeleton_export_skins_meshes_with_the_link_motion(tmp_path):
         query = cache.GetSkelQuery(skel)
         assert list(query.GetJointOrder())[0] == "root" and len(query.GetJointOrder()) == 20
         for f in (0, body_q.shape[0] // 2, body_q.shape[0] - 1):
-            world = query.ComputeJointWorldTransforms(UsdGeom.XformCache(Usd.TimeCode(f)))
+            world = query.ComputeJointWorldTransforms(UsdGeom.XformCache(frame_time(f, 30)))
             expect = pose_matrices(body_q[f, p])
             for got, want in zip(world, expect):
                 np.testing.assert_allclose(np.array(got), np.array(want), atol=1e-5)
@@ -492,7 +492,8 @@ def test_skeleton_export_skins_meshes_with_the_link_motion(tmp_path):
         rest = np.array(glove.GetPrim().GetAttribute("points").Get())
         pts = Vt.Vec3fArray(rest.tolist())
         last = body_q.shape[0] - 1
-        assert glove.ComputeSkinnedPoints(query.ComputeSkinningTransforms(Usd.TimeCode(last)), pts, Usd.TimeCode(last))
+        when = frame_time(last, 30)
+        assert glove.ComputeSkinnedPoints(query.ComputeSkinningTransforms(when), pts, when)
         l = run.link_names.index("rwrist")
         move = pose_matrices(body_q[0, p, l:l + 1])[0].GetInverse() * pose_matrices(body_q[last, p, l:l + 1])[0]
         want = np.array([move.Transform(Gf.Vec3d(*map(float, v))) for v in rest])

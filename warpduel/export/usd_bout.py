@@ -1,6 +1,7 @@
 """Write a recorded bout as a USD animation (pxr only; no hand-written USD text).
 
-Layout of the written stage (Z up, metres, 30 time codes per second):
+Layout of the written stage (Z up, metres, 24 time codes per second, the bout's 30 frames a second at
+their times: frame k at time code 0.8 k):
 
     /World                      Xform; layer customLayerData["warpduel"] holds sport, result and
                                 events (a dictionary keyed "00000", "00001", … in time order)
@@ -11,6 +12,11 @@ Layout of the written stage (Z up, metres, 30 time codes per second):
       custom float warpduel:strikeForce on each player scope, time-sampled (N)
 
 With ``skeleton=True`` each player is a UsdSkel SkelRoot instead (see usd_skel.py).
+
+Why 24 time codes a second: Blender's USD importer maps time code k to its frame k and leaves the
+scene at its own 24 fps (it reads no rate from the stage), so a stage at 30 time codes a second
+played 1.25x slow there; at 24 (also USD's default) Blender, usdview and every client that honours
+``timeCodesPerSecond`` play the bout in real time, sampling between the 30 Hz frames.
 
 The file is written to a temporary sibling and renamed, so a crash never leaves half a file.
 """
@@ -31,6 +37,14 @@ PLAYER_SCOPES = ("Red", "Blue")
 BODY_COLOURS = ((0.80, 0.12, 0.10), (0.10, 0.25, 0.80))
 STRIKER_COLOURS = ((0.98, 0.85, 0.20), (0.95, 0.95, 0.95))  # red gloves gold, blue gloves white
 BLADE_COLOUR = (0.75, 0.75, 0.80)
+TIME_CODES_PER_SECOND = 24.0  # see the module docstring
+
+
+def frame_time(frame: int, fps: float) -> Usd.TimeCode:
+    """The time code of recorded frame ``frame`` of a bout recorded at ``fps`` frames a second."""
+    return Usd.TimeCode(frame * TIME_CODES_PER_SECOND / fps)
+
+
 _GPRIMS = ("Sphere", "Capsule", "Cube", "Cylinder", "Mesh")
 _GEOM_ATTRS = ("radius", "height", "axis", "size", "points", "faceVertexCounts", "faceVertexIndices",
                "displayColor")
@@ -102,10 +116,10 @@ def _build_stage(rec: BoutRecording, skeleton: bool = False) -> Usd.Stage:
     stage = Usd.Stage.CreateInMemory()
     UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.z)
     UsdGeom.SetStageMetersPerUnit(stage, 1.0)
-    stage.SetTimeCodesPerSecond(rec.fps)
-    stage.SetFramesPerSecond(rec.fps)
+    stage.SetTimeCodesPerSecond(TIME_CODES_PER_SECOND)
+    stage.SetFramesPerSecond(TIME_CODES_PER_SECOND)
     stage.SetStartTimeCode(0)
-    stage.SetEndTimeCode(max(frames - 1, 0))
+    stage.SetEndTimeCode(frame_time(max(frames - 1, 0), rec.fps).GetValue())
     world = UsdGeom.Xform.Define(stage, "/World").GetPrim()
     stage.SetDefaultPrim(world)
     stage.GetRootLayer().customLayerData = {"warpduel": {
@@ -130,7 +144,7 @@ def _build_stage(rec: BoutRecording, skeleton: bool = False) -> Usd.Stage:
 
     character = Usd.Stage.Open(str(rec.character))
     shapes = _link_shapes(character)
-    times = [Usd.TimeCode(float(f)) for f in range(frames)]
+    times = [frame_time(f, rec.fps) for f in range(frames)]
     parents = _link_parents(rec) if skeleton else None
     for p in range(players):
         scope_path = Sdf.Path(f"/World/{PLAYER_SCOPES[p]}")
@@ -138,7 +152,7 @@ def _build_stage(rec: BoutRecording, skeleton: bool = False) -> Usd.Stage:
             from warpduel.export.usd_skel import define_skel_player
 
             scope = define_skel_player(stage, scope_path, rec.link_names, parents, rec.body_q[:, p], shapes,
-                                       lambda shape, p=p: _shape_colour(shape, p))
+                                       lambda shape, p=p: _shape_colour(shape, p), times)
         else:
             scope = UsdGeom.Scope.Define(stage, scope_path).GetPrim()
         for l, name in enumerate(rec.link_names if not skeleton else ()):

@@ -109,9 +109,9 @@ def shape_mesh(shape: Usd.Prim):
 
 
 def define_skel_player(stage: Usd.Stage, scope_path: Sdf.Path, link_names, parents, body_q: np.ndarray,
-                       shapes: dict, colour_of) -> Usd.Prim:
+                       shapes: dict, colour_of, times: list) -> Usd.Prim:
     """``body_q`` (frames, links, 7) of one player; ``shapes`` link name → collision Gprims;
-    ``colour_of(shape)`` its display colour."""
+    ``colour_of(shape)`` its display colour; ``times`` each frame's time code."""
     frames = body_q.shape[0]
     root = UsdSkel.Root.Define(stage, scope_path)
     joints = joint_paths(link_names, parents)
@@ -126,7 +126,7 @@ def define_skel_player(stage: Usd.Stage, scope_path: Sdf.Path, link_names, paren
     anim.CreateJointsAttr(joints)
     anim.CreateScalesAttr().Set(Vt.Vec3hArray([Gf.Vec3h(1, 1, 1)] * len(joints)))
     for f in range(frames):
-        anim.SetTransforms(Vt.Matrix4dArray(local_matrices(pose_matrices(body_q[f]), parents)), Usd.TimeCode(f))
+        anim.SetTransforms(Vt.Matrix4dArray(local_matrices(pose_matrices(body_q[f]), parents)), times[f])
     UsdSkel.BindingAPI.Apply(skel.GetPrim()).CreateAnimationSourceRel().SetTargets([anim.GetPath()])
 
     geom = UsdGeom.Scope.Define(stage, scope_path.AppendChild("Geom")).GetPath()
