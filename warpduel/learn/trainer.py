@@ -12,7 +12,7 @@ from typing import Any
 import torch
 
 from warpduel.errors import WarpduelError
-from warpduel.learn import cpu_threads
+import warpduel.learn.cpu_threads as cpu_threads
 from warpduel.learn.checkpoint import load_checkpoint, save_checkpoint
 from warpduel.learn.config import PPOConfig
 from warpduel.learn.distributed import Communicator, rank_seed
