@@ -105,3 +105,47 @@ def test_torchrl_collector_and_ppo_train_on_bouts():
     collector.shutdown()
     assert batches == iterations
     assert any(not torch.equal(b, p) for b, p in zip(before, actor.parameters()))
+
+
+@pytest.mark.parametrize("sport", ["boxing", "fencing"])
+def test_torchrl_gym_wrapper_collector_and_ppo_on_the_imitation_vector_env(sport):
+    """The single-agent side: TorchRL's own GymWrapper takes the Gymnasium imitation vector env
+    (same-step restarts: a finished episode's step returns the state it ended in), and its
+    collector and PPO loss train on it."""
+    from torch import nn
+    from torchrl.collectors import Collector
+    from torchrl.envs import GymWrapper
+    from torchrl.modules import MLP, ProbabilisticActor, TanhNormal, ValueOperator
+    from torchrl.objectives import ClipPPOLoss, ValueEstimators
+
+    from warpduel.adapters.gymnasium_env import ImitationVectorEnv
+
+    torch.manual_seed(0)
+    E, T = 4, 10
+    gym_env = ImitationVectorEnv(sport, num_envs=E, seed=3)
+    env = GymWrapper(gym_env, device="cpu")
+    check_env_specs(env)
+    D, A = gym_env.single_observation_space.shape[0], gym_env.single_action_space.shape[0]
+    limit = float(gym_env.single_action_space.high[0])
+    actor = ProbabilisticActor(
+        TensorDictModule(nn.Sequential(MLP(in_features=D, out_features=2 * A, depth=1, num_cells=32), NormalParamExtractor()),
+                         in_keys=["observation"], out_keys=["loc", "scale"]),
+        spec=env.full_action_spec["action"], in_keys=["loc", "scale"], out_keys=["action"],
+        distribution_class=TanhNormal, distribution_kwargs={"low": -limit, "high": limit}, return_log_prob=True)
+    critic = ValueOperator(MLP(in_features=D, out_features=1, depth=1, num_cells=32), in_keys=["observation"])
+    loss = ClipPPOLoss(actor_network=actor, critic_network=critic, entropy_coeff=0.0)
+    loss.make_value_estimator(ValueEstimators.GAE, gamma=0.95, lmbda=0.95)
+    opt = torch.optim.Adam(loss.parameters(), 1e-3)
+    before = [p.detach().clone() for p in actor.parameters()]
+    collector = Collector(env, actor, frames_per_batch=E * T, total_frames=E * T * 2, auto_register_policy_transforms=False)
+    for data in collector:
+        assert data.batch_size == (E, T) and data["observation"].shape == (E, T, D)
+        assert torch.isfinite(data["next", "reward"]).all()
+        with torch.no_grad():
+            loss.value_estimator(data, params=loss.critic_network_params, target_params=loss.target_critic_network_params)
+        out = loss(data.reshape(-1))
+        opt.zero_grad()
+        (out["loss_objective"] + out["loss_critic"]).backward()
+        opt.step()
+    collector.shutdown()
+    assert any(not torch.equal(b, p) for b, p in zip(before, actor.parameters()))

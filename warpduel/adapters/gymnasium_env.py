@@ -40,6 +40,7 @@ def _host(x: torch.Tensor) -> np.ndarray:
 
 class ImitationVectorEnv(VectorEnv):
     metadata = {"autoreset_mode": AutoresetMode.SAME_STEP}
+    autoreset_mode = AutoresetMode.SAME_STEP  # as Gymnasium's own vector envs say it (TorchRL's GymWrapper reads it)
 
     def __init__(self, sport: str = "boxing", num_envs: int = 16, *, device: str = "cpu", seed: int = 0,
                  clips=None, sim=None, config=None):
