@@ -54,8 +54,9 @@ class TransferSchedule:
             raise WarpduelError("schedule.start_widen_iters and schedule.start_widen_from must be ≥ 0, got "
                                 f"{self.start_widen_iters} and {self.start_widen_from}")
         if self.mode != "alternating" and (self.enc_only_iters, self.alternate_every) != (300, 50):
-            raise WarpduelError(f"--enc-only-iters/--alternate-every only apply to --schedule alternating, "
-                                f"not {self.mode!r}", hint="drop them or use --schedule alternating")
+            raise WarpduelError(f"--enc-only-iters/--alternate-every (schedule.enc_only_iters / alternate_every, "
+                                f"{self.enc_only_iters} / {self.alternate_every}) only apply to --schedule alternating, "
+                                f"not {self.mode!r}", hint="drop them (from a --config file too) or use --schedule alternating")
 
     def freezes_decoder(self) -> bool:
         """Whether any iteration trains with the decoder frozen (Enc-only)."""
