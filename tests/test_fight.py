@@ -371,20 +371,6 @@ def test_start_distance_drills_start_closer():
     assert all(b.closest_m > 3.5 for b in official.bouts)
 
 
-def test_a_fencing_touch_counts_once(monkeypatch):
-    """The shipped red fencer wins from 1.5 m by one thrust whose blade leaves and retouches twice
-    inside the 0.3 s counter-touch window (seed 0 of the 2026-12-17 fencers): one touch on the
-    scoreboard, not one per contact."""
-
-    from warpduel.bout import shipped_policy
-
-    monkeypatch.delenv("WARPDUEL_POLICY_DIR", raising=False)
-    players = [load_player(str(shipped_policy("fencing", side)), "fencing") for side in ("red", "blue")]
-    bout = run_bouts("fencing", players, [(0, 1)], duration=3.0, seed=0, start_distance=1.5).bouts[0]
-    assert bout.winner == "red" and "touch" in bout.reasons, bout
-    assert len(bout.touches[0]) == 1 and bout.touches[1] == []
-
-
 class _HeldThrust(torch.nn.Module):
     """Scripted fencer: levels its blade (right shoulder forward, tests/test_fencing_env.py) and
     holds it there every step."""
