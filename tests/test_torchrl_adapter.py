@@ -54,7 +54,8 @@ def test_a_partial_reset_with_no_finished_bout_is_refused():
         env.reset(td)
 
 
-def test_torchrl_collector_and_ppo_train_on_bouts():
+@pytest.mark.parametrize("sport", ["boxing", "fencing"])
+def test_torchrl_collector_and_ppo_train_on_bouts(sport):
     """TorchRL's multi-agent recipe (its MARL PPO tutorial's modules) on warpduel's bouts: the
     collector's batches have the env's shapes and TorchRL's PPO loss moves the policy."""
     from torch import nn
@@ -64,7 +65,7 @@ def test_torchrl_collector_and_ppo_train_on_bouts():
 
     torch.manual_seed(0)
     E, T, iterations = 4, 12, 2
-    env = DuelTorchRLEnv("fencing", num_envs=E, seed=2)
+    env = DuelTorchRLEnv(sport, num_envs=E, seed=2)
     D, A = env.env.obs_dim, env.env.action_dim
     limit = float(env.env.world.sim.action_range)
     net = nn.Sequential(MultiAgentMLP(n_agent_inputs=D, n_agent_outputs=2 * A, n_agents=2, centralized=False,
