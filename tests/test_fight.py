@@ -579,6 +579,8 @@ def test_previews_show_both_players_in_their_arena(sport, tmp_path):
             assert (np.abs(flat - rgb).sum(1) < 60).sum() > 50, colour  # a team colour is on screen
         floor = (232, 225, 210) if sport == "boxing" else (221, 227, 234)
         assert (np.abs(flat - np.array(floor)).sum(1) < 30).sum() > 500  # the arena's floor
+        if sport == "boxing":  # the whole ring is framed: its ropes are on screen
+            assert (np.abs(flat - np.array((0xc8, 0xa0, 0x40))).sum(1) < 60).sum() > 200
     assert Image.open(gif).n_frames == run.recording.body_q.shape[0]
 
 

@@ -138,12 +138,25 @@ def view_box(body_q: np.ndarray, margin: float = 1.2):
     return (centre[0] - half, centre[0] + half), (centre[1] - half, centre[1] + half)
 
 
-def frame_camera(ax, body_q: np.ndarray, margin: float = 1.2) -> None:
-    """Look horizontally across the players' line from slightly above; frame both with ``margin``."""
+WHOLE_ARENA_M = 8.0  # an arena at most this wide is framed whole (the ring, 7 m: its posts and ropes in view)
+
+
+def arena_box(body_q: np.ndarray, kind: str, sx: float, sy: float):
+    """The view box: the whole arena with a little room where it is small (a boxing ring), else
+    :func:`view_box` around the players (a 14 m piste would leave the fencers tiny)."""
+    if max(sx, sy) <= WHOLE_ARENA_M:
+        half = 0.5 * max(sx, sy) + 0.3
+        return (-half, half), (-half, half)
+    return view_box(body_q)
+
+
+def frame_camera(ax, body_q: np.ndarray, box=None) -> None:
+    """Look horizontally across the players' line from slightly above, framing ``box`` (default:
+    :func:`view_box` around the players)."""
     roots = body_q[:, 0, :3].astype(np.float64)
     d = roots[-1, :2] - roots[0, :2] if len(roots) > 1 else np.array([1.0, 0.0])
     azim = np.degrees(np.arctan2(d[1], d[0])) - 90.0 if np.linalg.norm(d) > 1e-6 else -90.0
-    (x0, x1), (y0, y1) = view_box(body_q, margin)
+    (x0, x1), (y0, y1) = box if box is not None else view_box(body_q)
     half = 0.5 * (x1 - x0)
     ax.set_xlim(x0, x1)
     ax.set_ylim(y0, y1)
@@ -156,7 +169,9 @@ def frame_camera(ax, body_q: np.ndarray, margin: float = 1.2) -> None:
 def draw_frame(ax, body_q: np.ndarray, link_names, character_path: str, arena_path: str, title: str = "") -> None:
     ax.clear()
     ax.computed_zorder = False  # draw in call order: floor, arena lines, then the players on top
-    draw_arena(ax, *arena_of(str(arena_path)), view_box(body_q))
+    arena = arena_of(str(arena_path))
+    box = arena_box(body_q, *arena)
+    draw_arena(ax, *arena, box)
     draw_players(ax, body_q, link_names, character_path)
-    frame_camera(ax, body_q)
+    frame_camera(ax, body_q, box)
     ax.set_title(title, fontsize=8)
