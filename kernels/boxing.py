@@ -48,6 +48,7 @@ def boxing_judge(
     w_fall: float,
     w_stuck: float,
     w_knockdown: float,  # zero-sum: to the player whose opponent fell alone, from the faller
+    w_received: float,  # r_match = dealt − w_received · received (1: zero-sum, the paper's)
     steps: wp.array[wp.int32],  # (E,) advanced here
     game: wp.array2d[wp.int32],  # (E, NUM_GAME)
     ep_stats: wp.array2d[wp.float32],  # (2E, NUM_STATS) this episode so far (for the winner)
@@ -91,7 +92,7 @@ def boxing_judge(
         got = wp.where(p == 0, d1, d0)
         opp_fell = fallen[r0 + 1 - p] != 0
         knockdown = wp.where(opp_fell and not fell, w_knockdown, 0.0) - wp.where(fell and not opp_fell, w_knockdown, 0.0)
-        terms[row, T_MATCH] = dealt - got + knockdown
+        terms[row, T_MATCH] = dealt - w_received * got + knockdown
         terms[row, T_PENALTY] = wp.where(fell, w_fall, 0.0) + wp.where(stuck, w_stuck, 0.0)
         step_stats[row, S_DEALT] = dealt
         step_stats[row, S_RECEIVED] = got

@@ -38,6 +38,20 @@ def test_knockdown_is_zero_sum_and_only_for_a_lone_faller(env):
     np.testing.assert_allclose(t[..., K.T_PENALTY], [[30, 0], [30, 30], [0, 0]])  # w_fall is unchanged
 
 
+def test_received_damage_weighs_w_received_and_the_paper_is_zero_sum(env):
+    env.reset()
+    force = np.zeros((E, 2))
+    force[0, 1] = 40.0  # world 0: blue lands 40
+    force[1, 0] = 250.0  # world 1: red lands, clipped at 200
+    env.cfg = dataclasses.replace(env.cfg, w_received=0.25)
+    try:
+        t = judge(env, force)
+    finally:
+        env.cfg = dataclasses.replace(env.cfg, w_received=1.0)
+    np.testing.assert_allclose(t[..., K.T_MATCH], [[-10, 40], [200, -50], [0, 0]])
+    assert BoxingConfig().w_received == 1.0
+
+
 def test_the_paper_reward_has_no_knockdown():
     assert BoxingConfig().w_knockdown == 0.0 and BoxingConfig().close_shaping == "dense"
     assert FencingConfig().close_shaping == "dense" and FencingConfig().start_velocity_scale == 1.0

@@ -48,6 +48,6 @@ class BoxingEnv(CompetitionEnv):
                   inputs=[w.strike_force, w.fallen, w.body_state, self._player_dist, self._near_edge,
                           c.min_touch_force, c.force_clip, self.steps_of(c.touch_cooldown_s), c.too_close_dist,
                           self.steps_of(c.too_close_s), self.steps_of(c.near_ropes_s), self.steps_of(c.match_s),
-                          c.w_fall, c.w_stuck, c.w_knockdown],
+                          c.w_fall, c.w_stuck, c.w_knockdown, c.w_received],
                   outputs=[self._steps, self._game, self._ep_stats, self._terms, self._step_stats, self._touch,
                            self._damage, self._terminated, self._truncated, self._done, self._winner, self._reason])

@@ -101,6 +101,9 @@ class BoxingConfig(CompetitionConfig):
     # Zero-sum knock-down: a player who falls while the opponent stays up pays w_knockdown to the
     # opponent (on top of w_fall). 0 is the paper's reward; docs/rewards.md#knock-down says why >0.
     w_knockdown: float = 0.0
+    # r_match = damage dealt − w_received · damage received: 1 is the paper's zero-sum eq. 2; below 1
+    # a touch gains the pair more than it costs (docs/rewards.md#received-damage says why one would)
+    w_received: float = 1.0
     touch_cooldown_s: float = 0.5  # cfg: no scoring touch within this time of the last one
     match_s: float = 60.0  # → truncated
     too_close_dist: float = 0.4  # m: "stuck" when closer than this ...
