@@ -31,12 +31,17 @@ def main() -> None:
 
     from warpduel.bout import load_player, run_bouts
     from warpduel.bout_stats import summarize
+    from warpduel.learn.rundir import KEPT_PLAYERS
+    from warpduel.player_specs import expand
 
-    kept = Path(args.run) / "checkpoints" / "players"
-    iterations = sorted((int(d.name) for d in kept.iterdir() if d.name.isdigit() and int(d.name) >= args.min_iteration))
+    kept: dict[int, dict[str, str]] = {}  # iteration -> seat -> player file, as `warpduel eval` finds them
+    for spec, name in expand([str(Path(args.run) / "checkpoints" / KEPT_PLAYERS)]):
+        seat, iteration = name.rsplit("@", 1)
+        kept.setdefault(int(iteration), {})[seat] = spec
+    iterations = sorted(it for it in kept if it >= args.min_iteration)
     players, pairs, owner = [], [], []
     for it in iterations:
-        files = {f.stem.removeprefix("player_"): f for f in (kept / str(it)).glob("player_*.pt")}
+        files = kept[it]
         red, blue = (files["shared"], files["shared"]) if "shared" in files else (files["red"], files["blue"])
         i = len(players)
         players += [load_player(str(red), args.sport, f"red@{it}"), load_player(str(blue), args.sport, f"blue@{it}")]
