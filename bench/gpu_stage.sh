@@ -7,6 +7,7 @@
 #   bash bench/gpu_stage.sh transfer-new      both sports afresh from the 240 Hz decoders, with bouts inside training
 #   bash bench/gpu_stage.sh boxing-ab         boxing afresh, the paper's reward against the falls-lose terms side by side
 #   bash bench/gpu_stage.sh boxing-fl         the falls-lose boxing arm alone (needs its store: it does not start fresh)
+#   bash bench/gpu_stage.sh boxing-fl-ab      that arm against a branch of it with positive-sum touches (WR=0.5), side by side
 # The *-pair stages train boxing and fencing as two processes at once: a run of 4096 worlds leaves
 # the GPU partly idle between kernel launches, so two runs share it well (samples/s of each run is
 # then lower than alone; `solo-ratio` measures one run alone against `bench` in the same call).
@@ -132,6 +133,19 @@ case ${1:-} in
       || { echo "boxing-fl resumes campaign/gpu/tr240_boxing_fl: carry that store"; exit 2; }
     RESUME_EXTRA="${RESUME_EXTRA:-} --set eval.every=${EVAL_EVERY:-60}" train transfer boxing tr240_boxing_fl "${TR_MIN:-8}" \
       --from "$(src pre_boxing)" --config $TR --pool-size 4 ;;
+  boxing-fl-ab)  # the falls-lose arm (A) against a branch of it whose touches are positive-sum (B,
+    # boxing.w_received = WR, default 0.5: being hit costs half what landing pays), side by side from the
+    # same store; B starts as a copy of A's store the first time and resumes itself after that
+    export KEYS=red/reward_mean,blue/reward_mean,eval/score
+    [ -f "$R/tr240_boxing_fl/config.toml" ] || [ -f campaign/gpu/tr240_boxing_fl/config.toml ] \
+      || { echo "boxing-fl-ab resumes campaign/gpu/tr240_boxing_fl: carry that store"; exit 2; }
+    b=tr240_boxing_fl_wr; [ -f "$R/$b/config.toml" ] || [ -f "campaign/gpu/$b/config.toml" ] \
+      || cp -r "$( [ -f "$R/tr240_boxing_fl/config.toml" ] && echo "$R" || echo campaign/gpu )/tr240_boxing_fl" "$R/$b"
+    EV="--set eval.every=${EVAL_EVERY:-60}"
+    RESUME_EXTRA="${RESUME_EXTRA:-} $EV" train transfer boxing tr240_boxing_fl "${TR_MIN:-8}" --from "$(src pre_boxing)" > "$OUT/ta.txt" &
+    RESUME_EXTRA="${RESUME_EXTRA:-} $EV --set boxing.w_received=${WR:-0.5}" train transfer boxing $b "${TR_MIN:-8}" \
+      --from "$(src pre_boxing)" > "$OUT/tb.txt" &
+    wait; cat "$OUT/ta.txt" "$OUT/tb.txt"; rm -f "$OUT/ta.txt" "$OUT/tb.txt" ;;
   transfer-one)  # one sport alone (SPORT, default boxing): a run alone gets ~2.4x the samples/s it gets in a pair
     sp=${SPORT:-boxing}; KEYS=red/reward_mean,blue/reward_mean train transfer "$sp" "tr_$sp" "${TR_MIN:-8}" \
       --from "$(src pre_$sp)" --config $TR --pool-size 4 ;;
