@@ -19,7 +19,7 @@
 # Minutes per training step come from PRE_MIN / TR_MIN (defaults below). Each run resumes, in this
 # order: /tmp/runs/NAME (the machine is still warm: exact), the campaign store campaign/gpu/NAME
 # (tracked in git; a compact warm restart), else it starts fresh; after training it comes back as
-# a compact store in $OUT/store_NAME.tar (rm -rf campaign/gpu/NAME && tar -xf store_NAME.tar, then commit).
+# a compact store in $OUT/store_NAME.tar.part* (rm -rf campaign/gpu/NAME && cat store_NAME.tar.part* | tar -x, then commit).
 # LATEST=1 also brings back the exact latest.pt in 15 MB parts. CALL_S=SECONDS (what the device call has
 # left when this script starts, e.g. 570 after a 15 s unpack) shortens the training so that the store is
 # packed and back in $OUT before the call ends (PACK_S, default 60 s, is kept for that).
@@ -28,16 +28,19 @@ OUT=${OUT:-/tmp/out}; R=${RUNS:-/tmp/runs}; mkdir -p "$OUT" "$R"
 W=${W:-"python3 -P -m warpduel.cli"}; DEV=${DEV:-cuda}  # DEV=cpu EXTRA="--worlds 4 ..." tries a stage on the CPU
 PRE=assets/configs/pretrain-short.toml; TR=assets/configs/transfer-short.toml
 
-bring_back() {  # run dir → $OUT/NAME.tar (config, metrics, summary, log, small checkpoints) + latest.pt parts
+bring_back() {  # run dir → $OUT/NAME.tar (config, metrics, summary, log; the small checkpoints only where
+  # the run has no store to pack) + the store in 15 MB parts + latest.pt parts. The device tool brings back
+  # at most 8 files of 16 MiB each, 64 MiB in all, so nothing travels twice and every big file is split.
   local src=$1 name=$2 tmp; tmp=$(mktemp -d); mkdir -p "$tmp/$name"
   cp "$src"/config.toml "$src"/metrics.jsonl "$src"/track.json "$OUT/$name.log" "$tmp/$name/" 2>/dev/null
-  for f in "$src"/checkpoints/{decoder,player_red,player_blue,player_shared}.pt; do [ -f "$f" ] && cp "$f" "$tmp/$name/"; done
+  [ -f "$src/checkpoints/latest.pt" ] || for f in "$src"/checkpoints/{decoder,player_red,player_blue,player_shared}.pt; do
+    [ -f "$f" ] && cp "$f" "$tmp/$name/"; done
   python3 bench/run_summary.py "$src" --every ${EVERY:-10} "--keys=${KEYS:-}" 2>&1 | tee "$tmp/$name/summary.jsonl" | tail -4
   tar -C "$tmp" -cf "$OUT/$name.tar" "$name" && rm -f "$OUT/$name.log"
-  # the store as one tar (the device tool does not bring back folders that deep): tar -xf it in the repo root
-  [ -f "$src/checkpoints/latest.pt" ] && $W campaign pack "$src" "$OUT/campaign/gpu/$name" | tail -1 \
-    && rm -f "$OUT/campaign/gpu/$name/.lock" && tar -C "$OUT" -cf "$OUT/store_$name.tar" "campaign/gpu/$name" \
-    && rm -rf "$OUT/campaign/gpu/$name" && { rmdir "$OUT/campaign/gpu" "$OUT/campaign" 2>/dev/null || true; }
+  # the store as one tar in parts (the device tool does not bring back folders that deep):
+  # cat store_NAME.tar.part* | tar -x in the repo root
+  [ -f "$src/checkpoints/latest.pt" ] && $W campaign pack "$src" "$tmp/campaign/gpu/$name" | tail -1 \
+    && rm -f "$tmp/campaign/gpu/$name/.lock" && tar -C "$tmp" -cf - "campaign/gpu/$name" | split -b 15M -d - "$OUT/store_$name.tar.part"
   [ -n "${LATEST:-}" ] && [ -f "$src/checkpoints/latest.pt" ] && split -b 15M -d "$src/checkpoints/latest.pt" "$OUT/$name.latest.pt.part"
   rm -rf "$tmp"
 }
