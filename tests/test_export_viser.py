@@ -54,10 +54,11 @@ def test_recording_reads_back_with_both_players_the_arena_and_the_timeline(writt
     np.testing.assert_allclose([t for t, _ in root], np.arange(frames) / rec.fps, atol=1e-9)
     np.testing.assert_allclose([m["position"] for _, m in root], rec.body_q[:, 0, 0, :3], atol=1e-6)
     arena = {m["name"] for m in messages if m.get("name", "").startswith("/arena/")}
+    # the arena as its USD has it (warpduel/export/arena_drawing.py): prims by name
     if rec.sport == "boxing":
-        assert {"/arena/ropes", "/arena/post_0", "/arena/post_3"} <= arena
+        assert {"/arena/rope_0_0", "/arena/rope_2_3", "/arena/post_0", "/arena/post_3"} <= arena
     else:
-        assert {"/arena/centre", "/arena/en_garde_red", "/arena/warning_blue"} <= arena
+        assert {"/arena/strip", "/arena/centre_line", "/arena/en_garde_neg", "/arena/warning_pos"} <= arena
     # scoreboard: a touch label at its time, the result at the end
     touch = next(e for e in rec.events if e["kind"] == "touch")
     shown = [t for t, m in data["messages"] if m["type"] == "LabelMessage" and m["name"] == "/event"]

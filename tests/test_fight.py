@@ -564,10 +564,12 @@ def test_previews_show_both_players_in_their_arena(sport, tmp_path):
     fencing the blade, are on screen."""
     from PIL import Image
 
+    from warpduel.export.arena_drawing import arena_drawing
     from warpduel.export.preview import write_preview
     from warpduel.export.render3d import COLOURS
 
     run = run_bouts(sport, [load_player("random", sport)] * 2, [(0, 1)], duration=0.2, seed=0, record=True)
+    drawing = arena_drawing(str(run.arena))
     png = write_preview(run.recording.body_q, run.link_names, tmp_path / "b.png", fps=run.recording.fps,
                         character=run.character, arena=run.arena)
     gif = write_preview(run.recording.body_q, run.link_names, tmp_path / "b.gif", fps=run.recording.fps,
@@ -577,8 +579,10 @@ def test_previews_show_both_players_in_their_arena(sport, tmp_path):
         for colour in COLOURS:
             rgb = np.array([int(colour[i:i + 2], 16) for i in (1, 3, 5)])
             assert (np.abs(flat - rgb).sum(1) < 60).sum() > 50, colour  # a team colour is on screen
-        floor = (232, 225, 210) if sport == "boxing" else (221, 227, 234)
-        assert (np.abs(flat - np.array(floor)).sum(1) < 30).sum() > 500  # the arena's floor
+        # the arena's floor, or the piste's strip painted over it, in the colour its USD gives
+        surface = drawing.areas[0].colour if drawing.areas else drawing.floor
+        floor = np.round(255 * np.array(surface))
+        assert (np.abs(flat - floor).sum(1) < 30).sum() > 500
         if sport == "boxing":  # the whole ring is framed: its ropes are on screen
             assert (np.abs(flat - np.array((0xc8, 0xa0, 0x40))).sum(1) < 60).sum() > 200
     assert Image.open(gif).n_frames == run.recording.body_q.shape[0]

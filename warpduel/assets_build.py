@@ -137,12 +137,16 @@ def build_character(spec: CharacterSpec, path: Path) -> None:
 
 ROPE_HEIGHTS = (0.45, 0.85, 1.25)
 ROPE_RADIUS = 0.025
+# how the arenas look in previews, the viser scene and USD viewers (warpduel/export/arena_drawing.py)
+CANVAS_COLOUR = (0.937, 0.902, 0.824)
+ROPE_COLOUR = (0.784, 0.627, 0.251)
+POST_COLOUR = (0.25, 0.25, 0.25)
 
 
 def build_ring(path: Path, size: float = 7.0) -> None:
     stage, root = _new_stage(path, "Ring")
-    root.CreateAttribute("warpduel:arena", Sdf.ValueTypeNames.Token, custom=True).Set("ring")
     root.CreateAttribute("warpduel:size", Sdf.ValueTypeNames.Float2, custom=True).Set(Gf.Vec2f(size, size))
+    root.CreateAttribute("warpduel:floorColor", Sdf.ValueTypeNames.Color3f, custom=True).Set(Gf.Vec3f(*CANVAS_COLOUR))
     half = size / 2
     for i, z in enumerate(ROPE_HEIGHTS):
         for side, (pos, axis) in enumerate(
@@ -153,6 +157,7 @@ def build_ring(path: Path, size: float = 7.0) -> None:
             rope.CreateHeightAttr(size)
             rope.CreateAxisAttr(axis)
             rope.AddTranslateOp().Set(Gf.Vec3d(*pos))
+            rope.CreateDisplayColorAttr([Gf.Vec3f(*ROPE_COLOUR)])
             UsdPhysics.CollisionAPI.Apply(rope.GetPrim())
     for k, (x, y) in enumerate([(half, half), (half, -half), (-half, half), (-half, -half)]):
         post = UsdGeom.Capsule.Define(stage, f"/Ring/post_{k}")
@@ -160,6 +165,7 @@ def build_ring(path: Path, size: float = 7.0) -> None:
         post.CreateHeightAttr(1.3)
         post.CreateAxisAttr("Z")
         post.AddTranslateOp().Set(Gf.Vec3d(x, y, 0.65))
+        post.CreateDisplayColorAttr([Gf.Vec3f(*POST_COLOUR)])
         UsdPhysics.CollisionAPI.Apply(post.GetPrim())
     _save(stage, path)
 
@@ -180,7 +186,6 @@ def _marking(stage: Usd.Stage, path: str, center: tuple[float, float], extent: t
 def build_piste(path: Path, length: float = 12.0, width: float = 2.0) -> None:
     """FIE piste: centre line, en-garde lines 2 m each side, warning zone in the last 2 m."""
     stage, root = _new_stage(path, "Piste")
-    root.CreateAttribute("warpduel:arena", Sdf.ValueTypeNames.Token, custom=True).Set("piste")
     root.CreateAttribute("warpduel:size", Sdf.ValueTypeNames.Float2, custom=True).Set(Gf.Vec2f(length, width))
     _marking(stage, "/Piste/strip", (0, 0), (length, width), (0.55, 0.55, 0.6))
     white = (0.95, 0.95, 0.95)

@@ -1,15 +1,16 @@
 """A bout drawn in 3D with matplotlib's mplot3d (headless, already a dependency; why not a GPU
 renderer: previews must run on a CPU machine without a display): each player's links as thick
-team-coloured limbs, gloves as spheres or the blade as a steel line, the ring's posts and ropes or
-the piste's lines, and a camera that looks across the line between the players and follows them.
+team-coloured limbs, gloves as spheres or the blade as a steel line, the arena as its USD draws it
+(warpduel/export/arena_drawing.py), and a camera that looks across the line between the players and follows them.
 """
 
 from __future__ import annotations
 
 from functools import lru_cache
-from pathlib import Path
 
 import numpy as np
+
+from warpduel.export.arena_drawing import ArenaDrawing, arena_drawing, clip_polygon, hex_colour
 
 COLOURS = ("#cc1f1a", "#1a40cc")
 LIMB_COLOURS = ("#e8736f", "#6f8ce8")
@@ -18,24 +19,6 @@ EDGES = (("root", "lhip"), ("lhip", "lknee"), ("lknee", "lankle"), ("root", "rhi
          ("chest", "lclavicle"), ("lclavicle", "lshoulder"), ("lshoulder", "lelbow"), ("lelbow", "lwrist"),
          ("chest", "rclavicle"), ("rclavicle", "rshoulder"), ("rshoulder", "relbow"), ("relbow", "rwrist"),
          ("chest", "lowerneck"), ("lowerneck", "upperneck"))
-
-
-@lru_cache(maxsize=8)
-def arena_of(arena_path: str) -> tuple[str, float, float]:
-    """(kind "ring" | "piste" | other, x size, y size) of an arena USD."""
-    from pxr import Usd
-
-    from warpduel.envs.competition import arena_size
-
-    stage = Usd.Stage.Open(arena_path)
-    kind = ""
-    for prim in stage.Traverse():
-        attr = prim.GetAttribute("warpduel:arena")
-        if attr and attr.Get():
-            kind = str(attr.Get())
-            break
-    sx, sy = arena_size(Path(arena_path))
-    return kind or ("piste" if sx > 2 * sy else "ring"), float(sx), float(sy)
 
 
 @lru_cache(maxsize=8)
@@ -78,31 +61,26 @@ def _line(ax, points, box, **style) -> None:
     ax.plot(dense[:, 0], dense[:, 1], dense[:, 2], **style)
 
 
-def draw_arena(ax, kind: str, sx: float, sy: float, box) -> None:
+def draw_arena(ax, arena: ArenaDrawing, box) -> None:
+    """The arena's floor, its markings, its edge and every line its USD holds (ropes, posts,
+    painted lines), clipped to the view ``box``."""
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
-    hx, hy = 0.5 * sx, 0.5 * sy
+    hx, hy = 0.5 * arena.size[0], 0.5 * arena.size[1]
     (x0, x1), (y0, y1) = box
     fx0, fx1, fy0, fy1 = max(x0, -hx), min(x1, hx), max(y0, -hy), min(y1, hy)
     if fx0 < fx1 and fy0 < fy1:  # the floor of the arena in view
-        floor = "#efe6d2" if kind == "ring" else "#dde3ea"
         ax.add_collection3d(Poly3DCollection([[(fx0, fy0, 0), (fx1, fy0, 0), (fx1, fy1, 0), (fx0, fy1, 0)]],
-                                             facecolor=floor, edgecolor="none", zorder=0))
+                                             facecolor=hex_colour(arena.floor), edgecolor="none", zorder=0))
+    for area in arena.areas:
+        poly = clip_polygon(area.points, box)
+        if len(poly) >= 3:
+            ax.add_collection3d(Poly3DCollection([poly], facecolor=hex_colour(area.colour), edgecolor="none",
+                                                 zorder=0))
     corners = [(-hx, -hy), (hx, -hy), (hx, hy), (-hx, hy), (-hx, -hy)]
     _line(ax, [(x, y, 0.0) for x, y in corners], box, color="0.55", lw=1.0)
-    if kind == "ring":
-        from warpduel.assets_build import ROPE_HEIGHTS
-
-        top = max(ROPE_HEIGHTS) + 0.05
-        (x0, x1), (y0, y1) = box
-        for x, y in corners[:4]:
-            if x0 <= x <= x1 and y0 <= y <= y1:
-                ax.plot([x, x], [y, y], [0.0, top], color="0.25", lw=3.0)
-        for z in ROPE_HEIGHTS:
-            _line(ax, [(x, y, z) for x, y in corners], box, color="#c8a040", lw=1.2)
-    else:  # piste: centre line, en-garde lines 2 m each side, warning zones 2 m from the ends
-        for x, colour in ((0.0, "0.4"), (-2.0, "0.55"), (2.0, "0.55"), (-hx + 2.0, "#d09030"), (hx - 2.0, "#d09030")):
-            _line(ax, [(x, -hy, 0.0), (x, hy, 0.0)], box, color=colour, lw=1.0)
+    for line in arena.lines:
+        _line(ax, line.points, box, color=hex_colour(line.colour), lw=line.width)
 
 
 def draw_players(ax, body_q: np.ndarray, link_names, character_path: str) -> None:
@@ -141,7 +119,7 @@ def view_box(body_q: np.ndarray, margin: float = 1.2):
 WHOLE_ARENA_M = 8.0  # an arena at most this wide is framed whole (the ring, 7 m: its posts and ropes in view)
 
 
-def arena_box(body_q: np.ndarray, kind: str, sx: float, sy: float):
+def arena_box(body_q: np.ndarray, sx: float, sy: float):
     """The view box: the whole arena with a little room where it is small (a boxing ring), else
     :func:`view_box` around the players (a 14 m piste would leave the fencers tiny)."""
     if max(sx, sy) <= WHOLE_ARENA_M:
@@ -169,9 +147,9 @@ def frame_camera(ax, body_q: np.ndarray, box=None) -> None:
 def draw_frame(ax, body_q: np.ndarray, link_names, character_path: str, arena_path: str, title: str = "") -> None:
     ax.clear()
     ax.computed_zorder = False  # draw in call order: floor, arena lines, then the players on top
-    arena = arena_of(str(arena_path))
-    box = arena_box(body_q, *arena)
-    draw_arena(ax, *arena, box)
+    arena = arena_drawing(str(arena_path))
+    box = arena_box(body_q, *arena.size)
+    draw_arena(ax, arena, box)
     draw_players(ax, body_q, link_names, character_path)
     frame_camera(ax, body_q, box)
     ax.set_title(title, fontsize=8)

@@ -8,7 +8,7 @@ the scene messages we send (shapes once, then a pose per link per frame, ``inser
 frames as the timeline) and runs on a CPU machine without a display. A local ``ViserServer`` is
 started only because the serializer hangs off it; nothing connects to it.
 
-Scene (Z up, metres): ``/arena`` (floor, ring posts + ropes or piste lines, as render3d draws
+Scene (Z up, metres): ``/arena`` (the floor and the arena's lines, as render3d draws
 them), ``/red`` and ``/blue`` with one frame per link holding that link's capsules and spheres in
 team colours, ``/scoreboard`` (a label whose text changes at every touch and at the end) and a
 short ``/event`` label over the player who landed a touch.
@@ -26,7 +26,8 @@ import numpy as np
 from warpduel import sports
 from warpduel.atomic import atomic_output
 from warpduel.errors import WarpduelError
-from warpduel.export.render3d import COLOURS, arena_of
+from warpduel.export.arena_drawing import arena_drawing, hex_colour
+from warpduel.export.render3d import COLOURS
 from warpduel.skeleton import spec_for_character
 
 SIDES = ("red", "blue")
@@ -43,8 +44,8 @@ def require_viser():
     return viser
 
 
-def _rgb(hex_colour: str, scale: float = 1.0) -> tuple[int, int, int]:
-    return tuple(int(min(255, round(int(hex_colour[i:i + 2], 16) * scale))) for i in (1, 3, 5))
+def _rgb(colour: str, scale: float = 1.0) -> tuple[int, int, int]:
+    return tuple(int(min(255, round(int(colour[i:i + 2], 16) * scale))) for i in (1, 3, 5))
 
 
 def html_path(path: str | Path) -> Path:
@@ -82,32 +83,25 @@ def _add_player(scene, side: int, spec, link_names) -> dict:
 
 
 def _add_arena(scene, arena: Path) -> None:
-    kind, sx, sy = arena_of(str(arena))
-    hx, hy = 0.5 * sx, 0.5 * sy
-    floor = "#efe6d2" if kind == "ring" else "#dde3ea"
-    scene.add_box("/arena/floor", color=_rgb(floor), dimensions=(sx, sy, 0.02), position=(0.0, 0.0, -0.011))
-    corners = np.array([(-hx, -hy), (hx, -hy), (hx, hy), (-hx, hy)])
-    edges = np.stack([corners, np.roll(corners, -1, axis=0)], axis=1)  # (4, 2, 2)
-
-    def segments(z: float) -> np.ndarray:
-        return np.concatenate([edges, np.full((4, 2, 1), z)], axis=2)
-
-    scene.add_line_segments("/arena/edge", segments(0.002), _rgb("#8c8c8c"), thickness=0.02)
-    if kind == "ring":
-        from warpduel.assets_build import ROPE_HEIGHTS
-
-        top = max(ROPE_HEIGHTS) + 0.05
-        for i, (x, y) in enumerate(corners):
-            scene.add_cylinder(f"/arena/post_{i}", radius=0.05, height=top, color=(64, 64, 64),
-                               position=(float(x), float(y), 0.5 * top))
-        ropes = np.concatenate([segments(z) for z in ROPE_HEIGHTS])
-        scene.add_line_segments("/arena/ropes", ropes, _rgb("#c8a040"), thickness=0.03)
-    else:  # piste: centre line, en-garde lines 2 m each side, warning zones 2 m from the ends
-        for name, x, colour in (("centre", 0.0, "#666666"), ("en_garde_red", -2.0, "#8c8c8c"),
-                                ("en_garde_blue", 2.0, "#8c8c8c"), ("warning_red", -hx + 2.0, "#d09030"),
-                                ("warning_blue", hx - 2.0, "#d09030")):
-            scene.add_line_segments(f"/arena/{name}", np.array([[[x, -hy, 0.002], [x, hy, 0.002]]]),
-                                    _rgb(colour), thickness=0.04)
+    """The floor, the markings, its edge and every line the arena's USD holds
+    (warpduel/export/arena_drawing.py)."""
+    drawing = arena_drawing(str(arena))
+    hx, hy = 0.5 * drawing.size[0], 0.5 * drawing.size[1]
+    scene.add_box("/arena/floor", color=_rgb(hex_colour(drawing.floor)), dimensions=(*drawing.size, 0.02),
+                  position=(0.0, 0.0, -0.011))
+    for k, area in enumerate(drawing.areas):  # a convex polygon: a fan of triangles
+        n = len(area.points)
+        faces = np.array([[0, i, i + 1] for i in range(1, n - 1)], np.uint32)
+        lifted = (area.points + np.array([0.0, 0.0, 0.001 * (k + 1)])).astype(np.float32)
+        scene.add_mesh_simple(f"/arena/{area.name or k}", lifted, faces, color=_rgb(hex_colour(area.colour)),
+                              side="double")
+    corners = np.array([(-hx, -hy, 0.002), (hx, -hy, 0.002), (hx, hy, 0.002), (-hx, hy, 0.002)])
+    scene.add_line_segments("/arena/edge", np.stack([corners, np.roll(corners, -1, axis=0)], axis=1),
+                            _rgb("#8c8c8c"), thickness=0.02)
+    for k, line in enumerate(drawing.lines):
+        pts = line.points + np.array([0.0, 0.0, 0.002 + 0.001 * len(drawing.areas)])  # above the floor and areas
+        scene.add_line_segments(f"/arena/{line.name or k}", np.stack([pts[:-1], pts[1:]], axis=1),
+                                _rgb(hex_colour(line.colour)), thickness=0.025 * line.width)
 
 
 def _score_text(rec, upto: float, final: bool) -> str:
