@@ -68,3 +68,16 @@ def test_fight_preview_and_usd_bout_draw_the_dohyo(sumo, cli, tmp_path):
     stage = Usd.Stage.Open(str(usd))
     meshes = [p.GetName() for p in stage.Traverse() if p.IsA(UsdGeom.Mesh)]
     assert {"ring", "start_line_red", "start_line_blue"} <= set(meshes)
+
+
+def test_bout_statistics_of_a_sport_this_process_does_not_know():
+    """`bench/bout_stats.py` may read a plugin sport's rows without its registry entry: damage
+    columns appear where damage landed, not by the sport's name."""
+    from warpduel.bout_stats import summarize
+
+    row = {"sport": "curling", "winner": "red", "reasons": ["time"], "end_s": 2.0, "damage": [0.0, 0.0],
+           "touches": [[], []], "fell": [False, False], "closest_m": 1.0}
+    assert summarize([row])["damage_share"] is None
+    hit = dict(row, damage=[40.0, 0.0], touches=[[1.0], []])
+    stats = summarize([row, hit])
+    assert stats["damage_share"] == 0.5 and stats["damage_per_minute"] == 40.0 / (4.0 / 60.0)

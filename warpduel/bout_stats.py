@@ -9,13 +9,13 @@ from __future__ import annotations
 import collections
 
 
-def _scored_by(sport: str | None) -> str | None:
+def _scored_by(sport: str | None, bouts: list[dict]) -> str | None:
     from warpduel import sports
 
-    try:
-        return sports.get(sport).scored_by if sport else None
-    except Exception:  # a sport this process has not registered: fall back on the name
-        return "damage" if sport == "boxing" else None
+    if sport in sports.names():
+        return sports.get(sport).scored_by
+    # a sport this process has not registered (a plugin's rows): scored by damage where any landed
+    return "damage" if any(sum(b["damage"]) > 0 for b in bouts) else None
 
 
 def summarize(bouts: list[dict]) -> dict:
@@ -23,7 +23,7 @@ def summarize(bouts: list[dict]) -> dict:
     n = len(bouts)
     share = (lambda count: count / n) if n else (lambda count: 0.0)
     first = bouts[0] if bouts else {}
-    damage_sport = _scored_by(first.get("sport")) == "damage"
+    damage_sport = _scored_by(first.get("sport"), bouts) == "damage"
     reasons = collections.Counter(r for b in bouts for r in set(b["reasons"]))
     minutes = sum(b["end_s"] for b in bouts) / 60.0
     damage = sum(sum(b["damage"]) for b in bouts)
