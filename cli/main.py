@@ -172,7 +172,7 @@ def transfer(
                                   "(pool.fraction); 0 = off."),
     seed: int = typer.Option(0, **SEED_RANGE, help="Seed for worlds, policies and PPO."),
     config: Optional[Path] = typer.Option(None, help="TOML file with overrides ([sim], [ppo], [schedule], "
-                                          "[pool], [eval], [boxing] or [fencing] rules)."),
+                                          "[pool], [eval], [SPORT] rules, e.g. [boxing])."),
     time_limit: Optional[float] = typer.Option(None, "--time-limit", help=_TIME_LIMIT_HELP),
     set_: list[str] = typer.Option([], "--set", metavar="KEY=VALUE", help="Override one setting, e.g. --set ppo.lr=1e-4; --set "
                                    "eval.every=50 plays bouts every 50 iterations into the metrics."),

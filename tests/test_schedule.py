@@ -180,7 +180,7 @@ def test_a_transfer_widens_its_starts_and_the_env_draws_from_the_narrowed_range(
     path, _ = _decoder(tmp_path, "fencing")
     cfg = TransferConfig(sport="fencing", source=str(path), worlds=2, iterations=2, seed=2, checkpoint_every=1,
                          schedule=TransferSchedule("e2e", start_widen_iters=4), ppo=PPO_TINY,
-                         fencing=FencingConfig(start_distance_range=2.0))
+                         sport_rules={"fencing": FencingConfig(start_distance_range=2.0)})
     seen = []
     transfer(cfg, tmp_path / "run", on_iteration=lambda i, m: seen.append(m["start_distance_range"]))
     transfer(dataclasses.replace(cfg, iterations=5), tmp_path / "run", resume=True,

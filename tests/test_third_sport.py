@@ -81,3 +81,15 @@ def test_bout_statistics_of_a_sport_this_process_does_not_know():
     hit = dict(row, damage=[40.0, 0.0], touches=[[1.0], []])
     stats = summarize([row, hit])
     assert stats["damage_share"] == 0.5 and stats["damage_per_minute"] == 40.0 / (4.0 / 60.0)
+
+
+def test_a_registered_sports_rules_are_a_transfer_section_of_their_own(sumo):
+    from warpduel.learn.rundir import config_to_dict
+    from warpduel.transfer import TransferConfig, apply_overrides
+
+    cfg = apply_overrides(TransferConfig(sport="sumo", source="x"), {"sumo": {"ring_radius": 1.5}}, "--set")
+    assert isinstance(cfg.rules(), sumo_sport.SumoConfig) and cfg.rules().ring_radius == 1.5
+    assert cfg.sumo is cfg.rules() and cfg.boxing == TransferConfig().boxing  # the others as they were
+    saved = config_to_dict(cfg)
+    assert saved["sumo"]["ring_radius"] == 1.5 and "sport_rules" not in saved
+    assert apply_overrides(TransferConfig(sport="sumo", source="x"), saved, "config.toml") == cfg

@@ -154,13 +154,33 @@ class WorldConfig:
     seed: int = 0
 
 
+def _sections_field(cfg: Any) -> dataclasses.Field | None:
+    """A field holding named sections (``metadata["sections"]``: name → its default, e.g. every
+    sport's rules): in TOML each is a table of its own at this level (``[boxing]``)."""
+    return next((f for f in dataclasses.fields(cfg) if "sections" in f.metadata), None)
+
+
 def replace_from_mapping(cfg: Any, values: dict[str, Any], where: str) -> Any:
     """A copy of dataclass ``cfg`` with ``values`` applied (nested dicts for nested configs)."""
-    names = {f.name: f for f in dataclasses.fields(cfg)}
+    sections = _sections_field(cfg)
+    names = {f.name: f for f in dataclasses.fields(cfg) if f is not sections}
     changes = {}
     for key, value in values.items():
+        if key not in names and sections is not None:
+            tables = dict(changes.get(sections.name, getattr(cfg, sections.name)))
+            try:
+                current = tables[key] if key in tables else sections.metadata["sections"](key)
+            except WarpduelError:
+                current = None
+            if current is not None:
+                if not isinstance(value, dict):
+                    raise WarpduelError(f"{where}: {key} must be a table")
+                tables[key] = replace_from_mapping(current, value, f"{where}.{key}")
+                changes[sections.name] = tables
+                continue
         if key not in names:
-            raise WarpduelError(f"{where}: unknown key {key!r}", hint=f"known keys: {', '.join(names)}")
+            known = list(names) + (list(getattr(cfg, sections.name)) if sections is not None else [])
+            raise WarpduelError(f"{where}: unknown key {key!r}", hint=f"known keys: {', '.join(known)}")
         current = getattr(cfg, key)
         if dataclasses.is_dataclass(current):
             if not isinstance(value, dict):

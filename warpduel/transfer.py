@@ -13,7 +13,7 @@ from typing import Callable
 
 from warpduel.atomic import atomic_output
 from warpduel.config import SimConfig, check_seed, check_worlds, read_toml, replace_from_mapping, sport_config
-from warpduel.envs.competition_config import BoxingConfig, FencingConfig
+from warpduel.envs.competition_config import CompetitionConfig
 from warpduel.errors import WarpduelError
 from warpduel.learn.bout_eval import EvalConfig, load_anchors
 from warpduel.learn.checkpoint import is_compact, read_checkpoint
@@ -23,6 +23,19 @@ from warpduel.learn.rundir import KEPT_PLAYERS
 from warpduel.learn.schedule import TransferSchedule
 from warpduel.players import (build_player_policy, check_decoder, check_legacy_settings, decoder_origin, read_decoder,
                               resolve_decoder, save_player)
+
+
+def _official_rules() -> dict[str, CompetitionConfig]:
+    from warpduel import sports
+
+    return {name: sports.get(name).official_rules() for name in sports.names()}
+
+
+def _official_rules_of(sport: str) -> CompetitionConfig:
+    """A section's default (a registered sport's official rules); an unknown name is refused."""
+    from warpduel.sports import get
+
+    return get(sport).official_rules()
 
 
 @dataclass(frozen=True)
@@ -51,17 +64,23 @@ class TransferConfig:
     # docs/training.md#bouts-inside-training-not-in-the-paper); an older run's config.toml has no
     # [eval] and reads as off
     eval: EvalConfig = field(default_factory=EvalConfig)
-    # the training env's rules and shaping, per sport ([boxing] / [fencing] in TOML, --set
-    # fencing.start_distance_range=2.5); only the section of --sport is used
-    boxing: BoxingConfig = field(default_factory=BoxingConfig)
-    fencing: FencingConfig = field(default_factory=FencingConfig)
+    # the training env's rules and shaping of every registered sport, each its own section in TOML
+    # ([boxing], [fencing], a plugin's [SPORT]; --set fencing.start_distance_range=2.5): only the
+    # section of --sport is used. Defaults: each sport's official rules (warpduel.sports).
+    sport_rules: dict[str, CompetitionConfig] = field(default_factory=lambda: _official_rules(),
+                                                      metadata={"sections": _official_rules_of})
 
-    def rules(self):
-        """The [SPORT] section of --sport; a sport registered without one plays its official rules."""
-        from warpduel.sports import get
+    def __getattr__(self, name: str):
+        """``cfg.boxing``: a sport's rules, as the TOML section and ``--set boxing.x=…`` name them."""
+        rules = self.__dict__.get("sport_rules")
+        if rules is not None and name in rules:
+            return rules[name]
+        raise AttributeError(name)
 
-        own = getattr(self, self.sport, None)
-        return own if own is not None else get(self.sport).official_rules()
+    def rules(self) -> CompetitionConfig:
+        """The [SPORT] section of --sport; a sport registered after this config was made plays its
+        official rules."""
+        return self.sport_rules.get(self.sport) or _official_rules_of(self.sport)
 
     def validate(self) -> None:
         sport_config(self.sport)

@@ -29,8 +29,16 @@ BEST_PLAYERS = "best"
 def config_to_dict(cfg: Any) -> Any:
     """Dataclasses → plain dicts that TOML can hold (tuples become lists, None is dropped)."""
     if dataclasses.is_dataclass(cfg):
-        return {f.name: config_to_dict(getattr(cfg, f.name)) for f in dataclasses.fields(cfg)
-                if getattr(cfg, f.name) is not None}
+        out = {}
+        for f in dataclasses.fields(cfg):
+            value = getattr(cfg, f.name)
+            if value is None:
+                continue
+            if "sections" in f.metadata:  # named sections, each a table at this level ([boxing])
+                out.update({str(k): config_to_dict(v) for k, v in value.items()})
+            else:
+                out[f.name] = config_to_dict(value)
+        return out
     if isinstance(cfg, dict):
         return {str(k): config_to_dict(v) for k, v in cfg.items() if v is not None}
     if isinstance(cfg, (list, tuple)):
