@@ -8,7 +8,8 @@ import numpy as np
 import torch
 
 from warpduel.envs.boxing import BoxingEnv
-from warpduel.envs.competition_config import BoxingConfig, FencingConfig
+from warpduel.envs.boxing_config import BoxingConfig
+from warpduel.envs.fencing_config import FencingConfig
 from warpduel.envs.fencing import FencingEnv
 from warpduel.envs.imitation import ImitationConfig, ImitationEnv
 from warpduel.motion.clip import Clip

@@ -15,7 +15,7 @@ import torch
 
 from tests.conftest import PUNCH_DISTANCE
 from warpduel.envs.boxing import BoxingEnv
-from warpduel.envs.competition_config import BoxingConfig
+from warpduel.envs.boxing_config import BoxingConfig
 from warpduel.kernels import competition as K
 from warpduel.motion.clip import Clip
 from warpduel.motion.quat import quat_mul, quat_rotate

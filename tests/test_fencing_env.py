@@ -13,7 +13,7 @@ import torch
 
 from tests.conftest import THRUST_DISTANCE
 from tests.test_boxing_env import close_distance_ref, judge, mirror_swap, place, set_joint_state, terms
-from warpduel.envs.competition_config import FencingConfig
+from warpduel.envs.fencing_config import FencingConfig
 from warpduel.envs.fencing import FencingEnv
 from warpduel.errors import WarpduelError
 from warpduel.kernels import competition as K

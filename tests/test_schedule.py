@@ -174,7 +174,7 @@ def test_a_transfer_widens_its_starts_and_the_env_draws_from_the_narrowed_range(
     """The env's range follows the schedule every iteration (a device value: no recapture), the
     metrics say what it was, and a resumed run continues the widening where it was."""
     from tests.test_pool import PPO_TINY, _decoder
-    from warpduel.envs.competition_config import FencingConfig
+    from warpduel.envs.fencing_config import FencingConfig
     from warpduel.transfer import TransferConfig, transfer
 
     path, _ = _decoder(tmp_path, "fencing")

@@ -11,7 +11,8 @@ import torch
 
 from tests.test_boxing_env import _guard_clip, judge, place, terms
 from warpduel.envs.boxing import BoxingEnv
-from warpduel.envs.competition_config import BoxingConfig, FencingConfig
+from warpduel.envs.boxing_config import BoxingConfig
+from warpduel.envs.fencing_config import FencingConfig
 from warpduel.errors import WarpduelError
 from warpduel.kernels import competition as K
 

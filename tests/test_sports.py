@@ -13,7 +13,7 @@ import pytest
 from warpduel import sports
 from warpduel.config import SportConfig, sport_config
 from warpduel.envs.boxing import BoxingEnv
-from warpduel.envs.competition_config import BoxingConfig
+from warpduel.envs.boxing_config import BoxingConfig
 from warpduel.errors import WarpduelError
 
 

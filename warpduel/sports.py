@@ -20,7 +20,9 @@ from dataclasses import dataclass
 from typing import Any
 
 from warpduel.config import SportConfig
-from warpduel.envs.competition_config import BoxingConfig, CompetitionConfig, FencingConfig
+from warpduel.envs.competition_config import CompetitionConfig
+from warpduel.envs.boxing_config import BoxingConfig
+from warpduel.envs.fencing_config import FencingConfig
 from warpduel.errors import WarpduelError
 
 

@@ -29,7 +29,7 @@ from __future__ import annotations
 import warp as wp
 
 from warpduel.envs.competition import CompetitionEnv
-from warpduel.envs.competition_config import BoxingConfig
+from warpduel.envs.boxing_config import BoxingConfig
 from warpduel.kernels import boxing as KB
 
 

@@ -1,4 +1,6 @@
-"""Competitive env settings (docs/rules.md, docs/rewards.md#competitive-rewards; authors' cfg where marked).
+"""What every two-player sport's rules share (docs/rules.md, docs/rewards.md#competitive-rewards;
+authors' cfg where marked); each sport's own rules subclass it in its home (envs/boxing_config.py,
+envs/fencing_config.py).
 
 Frozen dataclasses with the paper's defaults; override with ``dataclasses.replace`` or
 ``warpduel.config.replace_from_mapping`` (TOML). Times are in seconds and converted to control
@@ -7,8 +9,8 @@ steps (30 Hz) with ``round``.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, fields
+from typing import ClassVar
 
 from warpduel.errors import WarpduelError
 
@@ -62,6 +64,9 @@ class CompetitionConfig:
     # init), 0 starts both players at rest in the sampled pose (docs/rewards.md#start-states).
     start_velocity_scale: float = 1.0
 
+    # fields of a sport's rules that must be > 0, not only ≥ 0 (its bout length, sample counts)
+    POSITIVE: ClassVar[tuple[str, ...]] = ()
+
     def section(self) -> str:
         """The TOML table / --set prefix of these rules (``boxing``, ``fencing``)."""
         return type(self).__name__.removesuffix("Config").lower()
@@ -79,60 +84,12 @@ class CompetitionConfig:
         if self.force_clip < self.min_touch_force:
             raise WarpduelError(f"{self.section()}.force_clip ({self.force_clip} N) must be at least min_touch_force "
                                 f"({self.min_touch_force} N)")
-        for name in ("match_s", "bout_s"):
-            if hasattr(self, name) and not getattr(self, name) > 0:
+        for name in self.POSITIVE:
+            if not getattr(self, name) > 0:
                 raise WarpduelError(f"{self.section()}.{name} must be positive, got {getattr(self, name)}")
-        if getattr(self, "blade_points", 1) < 1:
-            raise WarpduelError(f"{self.section()}.blade_points must be at least 1, got {self.blade_points}")
         if self.start_distance <= 0:
             raise WarpduelError(f"start_distance must be positive, got {self.start_distance}")
         if not 0 <= self.start_distance_range < self.start_distance:
             raise WarpduelError(f"start_distance_range must be in [0, start_distance), got "
                                 f"{self.start_distance_range} with start_distance {self.start_distance}",
                                 hint="the closest start is start_distance - start_distance_range")
-
-
-@dataclass(frozen=True)
-class BoxingConfig(CompetitionConfig):
-    w_close: float = 0.2
-    w_facing: float = 0.05
-    w_energy: float = 0.001
-    w_stuck: float = 30.0
-    # Zero-sum knock-down: a player who falls while the opponent stays up pays w_knockdown to the
-    # opponent (on top of w_fall). 0 is the paper's reward; docs/rewards.md#knock-down says why >0.
-    w_knockdown: float = 0.0
-    # r_match = damage dealt − w_received · damage received: 1 is the paper's zero-sum eq. 2; below 1
-    # a touch gains the pair more than it costs (docs/rewards.md#received-damage says why one would)
-    w_received: float = 1.0
-    touch_cooldown_s: float = 0.5  # cfg: no scoring touch within this time of the last one
-    match_s: float = 60.0  # → truncated
-    too_close_dist: float = 0.4  # m: "stuck" when closer than this ...
-    too_close_s: float = 5.0  # ... for more than this
-    # "near the ropes": the root is within rope_margin of the ring's edge (ropes at ±3.5 m) ...
-    rope_margin: float = 0.5
-    near_ropes_s: float = 5.0  # ... for more than this
-    start_distance: float = 2.0
-    start_pair_yaw: float = math.pi  # any orientation of the pair in the square ring
-
-
-@dataclass(frozen=True)
-class FencingConfig(CompetitionConfig):
-    # r_match = ±match_scale to the winner / loser, 0 on a draw, once when the bout ends. The
-    # paper's ±1 is the default; the authors' configs use ±10 (match_scale=10).
-    match_scale: float = 1.0
-    w_close: float = 0.2
-    w_facing: float = 0.0  # not in the fencing reward (paper eq. 7)
-    w_energy: float = 0.0
-    w_out: float = 30.0  # leaving the 2 x 12 m piste
-    # FIE rule t.28: crossing the rear limit of the piste (the end behind one's start) concedes a
-    # touch; leaving by the side or a fall decides nothing (docs/rules.md#fencing)
-    rear_limit_concedes: bool = True
-    w_too_close: float = 30.0
-    too_close_dist: float = 0.5  # cfg: closer than this is a penalty ...
-    too_close_terminates: bool = True  # ... and, like every penalty, ends the episode
-    counter_touch_s: float = 0.3  # cfg: a counter-touch within this time of the first touch draws
-    bout_s: float = 20.0  # cfg: then a draw (truncated)
-    piste_margin: float = 0.0  # m: out when the root is further out than the piste's edge - margin
-    blade_points: int = 3  # observation samples along the blade, tip first
-    start_distance: float = 4.0
-    start_pair_yaw: float = 0.0  # the piste is a strip: keep the bout along it

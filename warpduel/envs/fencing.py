@@ -24,7 +24,7 @@ from __future__ import annotations
 import warp as wp
 
 from warpduel.envs.competition import CompetitionEnv
-from warpduel.envs.competition_config import FencingConfig
+from warpduel.envs.fencing_config import FencingConfig
 from warpduel.kernels import fencing as KF
 
 
