@@ -123,13 +123,14 @@ def test_bench_train_prints_samples_raw_rate_and_ratio_per_stage(cli, monkeypatc
         # the raw step again, on the trained worlds at their rollout's states, and its ratio
         assert r["raw_rollout_steps_per_s"] > 0
         assert abs(r["ratio_rollout"] - r["world_steps_per_s"] / r["raw_rollout_steps_per_s"]) < 1e-9
-        # the phases of the phased iteration: every one ran and they add up to its wall time
+        # the phases of the phased iteration: every one ran, and they cover the whole iteration (the
+        # span they time also holds its metrics row and checkpoint, so on a busy machine it is longer)
         phases = r["phases"]
         assert set(phases) == {"physics", "env", "policy", "bookkeeping", "update", "other"}
         assert all(v >= 0 for v in phases.values()) and all(phases[k] > 0 for k in ("physics", "env", "policy", "update"))
         phased = metrics[-1]
         iteration_s = players * cfg.worlds * cfg.ppo.steps_per_env / phased["samples_per_s"]
-        assert sum(phases.values()) == pytest.approx(iteration_s, rel=0.25), (phases, iteration_s)
+        assert sum(phases.values()) >= 0.95 * iteration_s, (phases, iteration_s)
         assert phases["update"] == pytest.approx(phased["update_s"], rel=0.25)
         assert sum(r["phase_shares"].values()) == pytest.approx(1.0)
     # each stage's raw step at the physics it trained under: the shipped boxing decoder's for the
