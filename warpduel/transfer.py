@@ -67,7 +67,7 @@ class TransferConfig:
     # the training env's rules and shaping of every registered sport, each its own section in TOML
     # ([boxing], [fencing], a plugin's [SPORT]; --set fencing.start_distance_range=2.5): only the
     # section of --sport is used. Defaults: each sport's official rules (warpduel.sports).
-    sport_rules: dict[str, CompetitionConfig] = field(default_factory=lambda: _official_rules(),
+    sport_rules: dict[str, CompetitionConfig] = field(default_factory=_official_rules,
                                                       metadata={"sections": _official_rules_of})
 
     def __getattr__(self, name: str):

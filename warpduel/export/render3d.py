@@ -1,7 +1,8 @@
 """A bout drawn in 3D with matplotlib's mplot3d (headless, already a dependency; why not a GPU
 renderer: previews must run on a CPU machine without a display): each player's links as thick
 team-coloured limbs, gloves as spheres or the blade as a steel line, the arena as its USD draws it
-(warpduel/export/arena_drawing.py), and a camera that looks across the line between the players and follows them.
+(warpduel/export/arena_drawing.py), and a camera that looks across the line between the players
+and follows them.
 """
 
 from __future__ import annotations
