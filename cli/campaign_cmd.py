@@ -65,4 +65,4 @@ def players_command(
     from warpduel.transfer import export_players
 
     for path in export_players(run_dir, dest):
-        console.print(f"wrote {path}")
+        console.print(f"wrote {path}", soft_wrap=True, markup=False)

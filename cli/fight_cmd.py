@@ -162,9 +162,9 @@ def fight_command(
     if as_json:
         return
     for path in written:
-        console.print(f"wrote {path}")
+        console.print(f"wrote {path}", soft_wrap=True, markup=False)
     if preview is not None:
-        console.print(f"wrote {preview}")
+        console.print(f"wrote {preview}", soft_wrap=True, markup=False)
 
 
 def scoreboard(sport: str, bouts_list, bouts: int, seed: int) -> RichTable:
@@ -318,4 +318,4 @@ def eval_command(
         for why, kinds in decided.items()) + " (a bout without a winner counts as a draw)")
     if output is not None:  # after the tables: a plot that fails to write loses nothing printed
         plot_table(table, elo, low, high, output, f"{sport}: {bouts} bouts per pairing")
-        console.print(f"wrote {output}")
+        console.print(f"wrote {output}", soft_wrap=True, markup=False)

@@ -91,7 +91,7 @@ def plot(
     from warpduel.plot import plot_run
 
     check_output_path(output, (".png", ".pdf", ".svg"))
-    console.print(f"wrote {plot_run(run_dir, output)}")
+    console.print(f"wrote {plot_run(run_dir, output)}", soft_wrap=True, markup=False)
 
 
 _TIME_LIMIT_HELP = "Stop after the iteration that ends past this many minutes (checkpointed; continue with --resume)."

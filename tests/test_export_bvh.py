@@ -60,11 +60,14 @@ def test_upright_for_a_y_up_reader(bout, tmp_path):
 def test_fight_cli_exports_two_bvh_files(tmp_path, capsys):
     from tests.test_fight import _cli
 
+    deep = tmp_path / ("long_folder_name_" * 6)  # a path wider than the console: printed whole, on one line
+    deep.mkdir()
     code, out, err = _cli(["fight", "--red", "random", "--blue", "random", "--duration", "0.2", "--device", "cpu",
-                           "--export", str(tmp_path / "bout.bvh")], capsys)
+                           "--export", str(deep / "bout.bvh")], capsys)
     assert code == 0, err
-    assert (tmp_path / "bout_red.bvh").is_file() and (tmp_path / "bout_blue.bvh").is_file()
-    assert "bout_red.bvh" in out and "bout_blue.bvh" in out
+    assert (deep / "bout_red.bvh").is_file() and (deep / "bout_blue.bvh").is_file()
+    lines = out.splitlines()
+    assert f"wrote {deep / 'bout_red.bvh'}" in lines and f"wrote {deep / 'bout_blue.bvh'}" in lines
     code, out, err = _cli(["fight", "--export", str(tmp_path / "x.bvh"), "--skeleton", "--device", "cpu"], capsys)
     assert code == 2 and "--skeleton" in err
 
