@@ -8,6 +8,7 @@
 #   bash bench/gpu_stage.sh boxing-ab         boxing afresh, the paper's reward against the falls-lose terms side by side
 #   bash bench/gpu_stage.sh boxing-fl         the falls-lose boxing arm alone (needs its store: it does not start fresh)
 #   bash bench/gpu_stage.sh boxing-fl-ab      that arm against a branch of it with positive-sum touches (WR=0.5), side by side
+#   bash bench/gpu_stage.sh boxing-lowlr-ab   that arm beside a branch from its best players at a constant small rate (LR=2e-5)
 # The *-pair stages train boxing and fencing as two processes at once: a run of 4096 worlds leaves
 # the GPU partly idle between kernel launches, so two runs share it well (samples/s of each run is
 # then lower than alone; `solo-ratio` measures one run alone against `bench` in the same call).
@@ -149,6 +150,19 @@ case ${1:-} in
     RESUME_EXTRA="${RESUME_EXTRA:-} $EV --set boxing.w_received=${WR:-0.5}" train transfer boxing $b "${TR_MIN:-8}" \
       --from "$(src pre_boxing)" > "$OUT/tb.txt" &
     wait; cat "$OUT/ta.txt" "$OUT/tb.txt"; rm -f "$OUT/ta.txt" "$OUT/tb.txt" ;;
+  boxing-lowlr-ab)  # the falls-lose arm resumed (A) beside a branch from its best players (C: the shipped
+    # boxers, checkpoints/best/) at a constant small rate (LR, default 2e-5): on the CPU a constant 1e-5
+    # kept such a branch at the shipped level for 60 iterations where the adaptive rate lost it in 20-40
+    export KEYS=red/reward_mean,blue/reward_mean,eval/score
+    a=tr240_boxing_fl; best=campaign/gpu/$a/checkpoints/best
+    [ -f "$R/$a/config.toml" ] || [ -f "campaign/gpu/$a/config.toml" ] \
+      || { echo "boxing-lowlr-ab resumes campaign/gpu/$a: carry that store"; exit 2; }
+    RESUME_EXTRA="${RESUME_EXTRA:-} --set eval.every=${EVAL_EVERY:-60}" train transfer boxing $a "${TR_MIN:-8}" \
+      --from "$(src pre_boxing)" > "$OUT/ta.txt" &
+    train transfer boxing tr240_boxing_lowlr "${TR_MIN:-8}" --from "$(src pre_boxing)" --config "campaign/gpu/$a/config.toml" \
+      --init-players "$best/player_red.pt" --init-players "$best/player_blue.pt" --set ppo.adaptive_lr=false \
+      --set "ppo.lr=${LR:-2e-5}" --set "eval.every=${EVAL_EVERY:-60}" > "$OUT/tc.txt" &
+    wait; cat "$OUT/ta.txt" "$OUT/tc.txt"; rm -f "$OUT/ta.txt" "$OUT/tc.txt" ;;
   transfer-one)  # one sport alone (SPORT, default boxing): a run alone gets ~2.4x the samples/s it gets in a pair
     sp=${SPORT:-boxing}; KEYS=red/reward_mean,blue/reward_mean train transfer "$sp" "tr_$sp" "${TR_MIN:-8}" \
       --from "$(src pre_$sp)" --config $TR --pool-size 4 ;;
