@@ -79,9 +79,9 @@ def _marking(prim) -> ArenaLine | ArenaArea | None:
         return None
     p = np.array([[q[0], q[1], q[2]] for q in pts], float) + _translation(prim)
     colour = _colour(prim, DEFAULT_LINE)
-    extent = p[:, :2].max(0) - p[:, :2].min(0)
+    lo, hi = p[:, :2].min(0), p[:, :2].max(0)
+    extent = hi - lo
     if len(p) == 4 and extent.min() < THIN_STRIP_M:  # a painted line: its centre line
-        lo, hi = p[:, :2].min(0), p[:, :2].max(0)
         mid = 0.5 * (lo + hi)
         ends = ([[lo[0], mid[1]], [hi[0], mid[1]]] if extent[0] >= extent[1] else [[mid[0], lo[1]], [mid[0], hi[1]]])
         z = float(p[:, 2].max())
@@ -136,5 +136,9 @@ def clip_polygon(points: np.ndarray, box) -> np.ndarray:
     return np.array(poly, float).reshape(-1, 3)
 
 
+def rgb255(rgb: tuple[float, float, float]) -> tuple[int, int, int]:
+    return tuple(round(255 * min(max(c, 0.0), 1.0)) for c in rgb)
+
+
 def hex_colour(rgb: tuple[float, float, float]) -> str:
-    return "#" + "".join(f"{round(255 * min(max(c, 0.0), 1.0)):02x}" for c in rgb)
+    return "#" + "".join(f"{c:02x}" for c in rgb255(rgb))

@@ -26,7 +26,7 @@ import numpy as np
 from warpduel import sports
 from warpduel.atomic import atomic_output
 from warpduel.errors import WarpduelError
-from warpduel.export.arena_drawing import arena_drawing, hex_colour
+from warpduel.export.arena_drawing import arena_drawing, rgb255
 from warpduel.export.render3d import COLOURS
 from warpduel.skeleton import spec_for_character
 
@@ -87,13 +87,13 @@ def _add_arena(scene, arena: Path) -> None:
     (warpduel/export/arena_drawing.py)."""
     drawing = arena_drawing(str(arena))
     hx, hy = 0.5 * drawing.size[0], 0.5 * drawing.size[1]
-    scene.add_box("/arena/floor", color=_rgb(hex_colour(drawing.floor)), dimensions=(*drawing.size, 0.02),
+    scene.add_box("/arena/floor", color=rgb255(drawing.floor), dimensions=(*drawing.size, 0.02),
                   position=(0.0, 0.0, -0.011))
     for k, area in enumerate(drawing.areas):  # a convex polygon: a fan of triangles
         n = len(area.points)
         faces = np.array([[0, i, i + 1] for i in range(1, n - 1)], np.uint32)
         lifted = (area.points + np.array([0.0, 0.0, 0.001 * (k + 1)])).astype(np.float32)
-        scene.add_mesh_simple(f"/arena/{area.name or k}", lifted, faces, color=_rgb(hex_colour(area.colour)),
+        scene.add_mesh_simple(f"/arena/{area.name or k}", lifted, faces, color=rgb255(area.colour),
                               side="double")
     corners = np.array([(-hx, -hy, 0.002), (hx, -hy, 0.002), (hx, hy, 0.002), (-hx, hy, 0.002)])
     scene.add_line_segments("/arena/edge", np.stack([corners, np.roll(corners, -1, axis=0)], axis=1),
@@ -101,7 +101,7 @@ def _add_arena(scene, arena: Path) -> None:
     for k, line in enumerate(drawing.lines):
         pts = line.points + np.array([0.0, 0.0, 0.002 + 0.001 * len(drawing.areas)])  # above the floor and areas
         scene.add_line_segments(f"/arena/{line.name or k}", np.stack([pts[:-1], pts[1:]], axis=1),
-                                _rgb(hex_colour(line.colour)), thickness=0.025 * line.width)
+                                rgb255(line.colour), thickness=0.025 * line.width)
 
 
 def _score_text(rec, upto: float, final: bool) -> str:
