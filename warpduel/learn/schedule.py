@@ -17,6 +17,7 @@ import torch
 from warpduel.errors import WarpduelError
 
 MODES = ("enc-only", "e2e", "alternating")
+FROZEN_SEATS = ("", "red", "blue")
 
 
 @dataclass(frozen=True)
@@ -32,6 +33,9 @@ class TransferSchedule:
     # start_widen_from, so training starts widen to the official distance (docs/training.md#start-widening)
     start_widen_iters: int = 0
     start_widen_from: int = 0
+    # "red" or "blue" (ours, off by default): that seat plays with its exploration noise but does not
+    # learn, so the other learns a best response to a fixed opponent (docs/training.md#a-frozen-seat)
+    frozen_seat: str = ""
 
     def validate(self) -> None:
         if self.mode not in MODES:
@@ -53,6 +57,9 @@ class TransferSchedule:
         if self.start_widen_iters < 0 or self.start_widen_from < 0:
             raise WarpduelError("schedule.start_widen_iters and schedule.start_widen_from must be ≥ 0, got "
                                 f"{self.start_widen_iters} and {self.start_widen_from}")
+        if self.frozen_seat not in FROZEN_SEATS:
+            raise WarpduelError(f"schedule.frozen_seat must be one of {', '.join(map(repr, FROZEN_SEATS))}, "
+                                f"got {self.frozen_seat!r}", hint="the seat that plays without learning; '' = both learn")
         if self.mode != "alternating" and (self.enc_only_iters, self.alternate_every) != (300, 50):
             raise WarpduelError(f"--enc-only-iters/--alternate-every (schedule.enc_only_iters / alternate_every, "
                                 f"{self.enc_only_iters} / {self.alternate_every}) only apply to --schedule alternating, "

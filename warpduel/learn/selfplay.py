@@ -19,6 +19,7 @@ from typing import Any
 
 import torch
 
+from warpduel.errors import WarpduelError
 from warpduel.learn.checkpoint import load_checkpoint, save_checkpoint
 from warpduel.learn.config import PPOConfig
 from warpduel.learn.distributed import Communicator, rank_seed
@@ -66,6 +67,10 @@ class SelfPlayTrainer:
         self.env, self.cfg, self.schedule = env, cfg, schedule
         self.policies = policies
         self.shared = len(policies) == 1
+        if schedule.frozen_seat and (self.shared or cfg.overlap_update):
+            raise WarpduelError(f"schedule.frozen_seat = {schedule.frozen_seat!r} needs two seats learning in turn, "
+                                f"not {'one shared policy' if self.shared else 'ppo.overlap_update'}",
+                                hint="drop schedule.frozen_seat, or train separate policies without ppo.overlap_update")
         obs0 = env.reset()
         # each rank draws its own opponents for its worlds
         self.pool = OpponentPool(pool, policies, obs0, seed=rank_seed(seed, self.comm.rank)) if pool.enabled else None
@@ -176,6 +181,9 @@ class SelfPlayTrainer:
                 seat_metrics = learner.finish_update() or learner.pipeline.take_carried() or {}
                 learner.hand_over(self.iteration)
                 seat_metrics.update(learner.rollout_metrics(stats))
+            elif name == self.schedule.frozen_seat:  # plays, learns nothing (its normaliser stays too)
+                seat_metrics = learner.rollout_metrics(learner.collector.finish())
+                learner.collector.take_moments()
             else:
                 seat_metrics = learner.learn(learner.collector.finish())
                 if anchor is not None:
