@@ -9,7 +9,7 @@
 #   bash bench/gpu_stage.sh boxing-fl         the falls-lose boxing arm alone (needs its store: it does not start fresh)
 #   bash bench/gpu_stage.sh boxing-fl-ab      that arm against a branch of it with positive-sum touches (WR=0.5), side by side
 #   bash bench/gpu_stage.sh boxing-lowlr-ab   that arm beside a branch from its best players at a constant small rate (LR=2e-5)
-#   bash bench/gpu_stage.sh boxing-lowlr-fall two branches from its best players at that rate, the second with falls at W_FALL=200
+#   bash bench/gpu_stage.sh boxing-lowlr-blue two branches from its best players at that rate: both seats learn, and blue alone (red frozen)
 # The *-pair stages train boxing and fencing as two processes at once: a run of 4096 worlds leaves
 # the GPU partly idle between kernel launches, so two runs share it well (samples/s of each run is
 # then lower than alone; `solo-ratio` measures one run alone against `bench` in the same call).
@@ -164,16 +164,17 @@ case ${1:-} in
       --init-players "$best/player_red.pt" --init-players "$best/player_blue.pt" --set ppo.adaptive_lr=false \
       --set "ppo.lr=${LR:-2e-5}" --set "eval.every=${EVAL_EVERY:-60}" > "$OUT/tc.txt" &
     wait; cat "$OUT/ta.txt" "$OUT/tc.txt"; rm -f "$OUT/ta.txt" "$OUT/tc.txt" ;;
-  boxing-lowlr-fall)  # two branches from the falls-lose arm's best players (checkpoints/best/, the shipped
-    # boxers) at a constant small rate (LR, default 2e-5), side by side: C as the arm was set, D with a fall
-    # costing W_FALL (default 200, the arm's is 100). The arm itself went past its best (falls 94-100 % at 600-720).
+  boxing-lowlr-blue)  # two branches from the falls-lose arm's best players (checkpoints/best/, the shipped
+    # boxers) at a constant small rate (LR, default 2e-5), side by side: C both seats learn; D only blue learns,
+    # against the shipped red frozen (schedule.frozen_seat; the shipped blue never punches). The arm itself
+    # went past its best (falls 94-100 % at 600-720).
     export KEYS=red/reward_mean,blue/reward_mean,eval/score
     a=tr240_boxing_fl; best=campaign/gpu/$a/checkpoints/best
-    [ -f "$best/player_red.pt" ] || { echo "boxing-lowlr-fall starts from $best: carry the store campaign/gpu/$a"; exit 2; }
+    [ -f "$best/player_red.pt" ] || { echo "boxing-lowlr-blue starts from $best: carry the store campaign/gpu/$a"; exit 2; }
     common=(--from "$(src pre_boxing)" --config "campaign/gpu/$a/config.toml" --init-players "$best/player_red.pt"
       --init-players "$best/player_blue.pt" --set ppo.adaptive_lr=false --set "ppo.lr=${LR:-2e-5}" --set "eval.every=${EVAL_EVERY:-40}")
     train transfer boxing tr240_boxing_lowlr "${TR_MIN:-8}" "${common[@]}" > "$OUT/tc.txt" &
-    train transfer boxing tr240_boxing_lowlr_f200 "${TR_MIN:-8}" "${common[@]}" --set "boxing.w_fall=${W_FALL:-200}" > "$OUT/td.txt" &
+    train transfer boxing tr240_boxing_blue "${TR_MIN:-8}" "${common[@]}" --set schedule.frozen_seat=red > "$OUT/td.txt" &
     wait; cat "$OUT/tc.txt" "$OUT/td.txt"; rm -f "$OUT/tc.txt" "$OUT/td.txt" ;;
   transfer-one)  # one sport alone (SPORT, default boxing): a run alone gets ~2.4x the samples/s it gets in a pair
     sp=${SPORT:-boxing}; KEYS=red/reward_mean,blue/reward_mean train transfer "$sp" "tr_$sp" "${TR_MIN:-8}" \
