@@ -4,7 +4,8 @@
 
 Every kept iteration (``RUN/checkpoints/players/ITERATION/``, ``--set keep_players_every=N`` in
 training) plays ``--bouts`` bouts of its red against its blue (or its shared policy against itself)
-from the official distance, mean action, all iterations' bouts in parallel worlds of one env; prints
+from the official distance, mean action, weights rounded as shipped (``--float32``: not), all
+iterations' bouts in parallel worlds of one env; prints
 one JSON object per iteration with the statistics of `bench/bout_stats.py`. For choosing a run's
 players on a selection seed before the milestone seeds judge them (the in-training evaluation plays
 few bouts: docs/training.md#bouts-inside-training-not-in-the-paper).
@@ -12,6 +13,7 @@ few bouts: docs/training.md#bouts-inside-training-not-in-the-paper).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import sys
 from pathlib import Path
@@ -27,6 +29,8 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=4242)
     ap.add_argument("--duration", type=float, default=20.0)
     ap.add_argument("--min-iteration", type=int, default=0)
+    ap.add_argument("--float32", action="store_true",
+                    help="play the kept weights as they are, not rounded as a shipped float16 file's")
     args = ap.parse_args()
 
     from warpduel.bout import load_player, run_bouts
@@ -47,7 +51,12 @@ def main() -> None:
         players += [load_player(str(red), args.sport, f"red@{it}"), load_player(str(blue), args.sport, f"blue@{it}")]
         pairs += [(i, i + 1)] * args.bouts
         owner += [it] * args.bouts
-    run = run_bouts(args.sport, players, pairs, duration=args.duration, seed=args.seed)
+    from warpduel.ship import played_as_shipped
+
+    # judged as the files that would ship (python -m warpduel.ship rounds the weights to float16)
+    rounded = contextlib.nullcontext() if args.float32 else played_as_shipped([p.policy for p in players])
+    with rounded:
+        run = run_bouts(args.sport, players, pairs, duration=args.duration, seed=args.seed)
     for it in iterations:
         rows = [{"sport": args.sport, **b.as_dict()} for b, o in zip(run.bouts, owner) if o == it]
         print(json.dumps({"iteration": it, "seed": args.seed, **summarize(rows)}), flush=True)

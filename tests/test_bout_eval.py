@@ -119,6 +119,36 @@ def test_best_players_are_replaced_only_by_a_better_score(tmp_path, monkeypatch)
     assert sorted(p.name for p in best.iterdir()) == ["best.json", "player_blue.pt", "player_red.pt"]
 
 
+def test_an_evaluation_plays_the_weights_a_shipped_file_would_hold(tmp_path, monkeypatch):
+    """as_shipped (on): the bouts see the float16-rounded weights, the live ones come back exact."""
+    from warpduel import bout as bout_module
+    from warpduel.ship import compact_checkpoint
+
+    ev, policies = _evaluator(tmp_path)
+    with torch.no_grad():  # weights float16 cannot hold, so rounding shows
+        for p in policies:
+            for w in p.encoder.parameters():
+                w.add_(torch.rand_like(w) * 1e-3)
+    live = [{k: v.clone() for k, v in p.state_dict().items()} for p in policies]
+    seen = []
+    real = bout_module.run_bouts
+
+    def spy(sport, players, *a, **kw):
+        seen.append([{k: v.clone() for k, v in pl.policy.state_dict().items()} for pl in players[:2]])
+        return real(sport, players, *a, **kw)
+    monkeypatch.setattr(bout_module, "run_bouts", spy)
+    ev.evaluate(1)
+    ev.keep_best(1, 0.0, {})
+    shipped = compact_checkpoint(tmp_path / "checkpoints" / "best" / "player_red.pt", tmp_path / "red16.pt")
+    red16 = torch.load(shipped, weights_only=True)["state_dict"]
+    assert all(torch.equal(seen[0][0][k], red16[k].to(torch.float32)) for k in red16)  # what ships, what played
+    assert not all(torch.equal(seen[0][0][k], live[0][k]) for k in live[0])
+    for p, state in zip(policies, live):
+        assert all(torch.equal(p.state_dict()[k], v) for k, v in state.items())
+    plain, _ = _evaluator(tmp_path / "plain", dataclasses.replace(EVAL, as_shipped=False))
+    assert plain.score_settings()["as_shipped"] is False and ev.score_settings()["as_shipped"] is True
+
+
 def test_a_shared_fencer_is_scored_by_its_touches(tmp_path):
     """Fencing has no damage share and counts exits of the piste; a shared policy meets itself
     (a bout that says nothing of its Elo) and the anchor from the red seat."""

@@ -11,6 +11,7 @@ checkpoints from ``warpduel transfer`` and ``decoder.pt`` from ``warpduel pretra
 
 from __future__ import annotations
 
+import contextlib
 import sys
 from pathlib import Path
 
@@ -24,6 +25,22 @@ _KEEP_FP32 = ("obs_norm.", "log_std", "value_loc", "value_scale")
 
 def _half(state: dict, keep=_KEEP_FP32) -> dict:
     return {k: v.half() if v.is_floating_point() and not k.startswith(keep) else v for k, v in state.items()}
+
+
+@contextlib.contextmanager
+def played_as_shipped(policies: list):
+    """The ``policies`` with their weights rounded as a shipped float16 file rounds them, for the
+    block; then their own weights again (in place: optimisers and captured graphs keep their tensors).
+    Bouts are chaotic enough that the rounding alone moved a boxing pair's fall share by 13 points
+    (docs/training.md#bouts-inside-training-not-in-the-paper): judge what would ship."""
+    saved = [{k: v.clone() for k, v in p.state_dict().items()} for p in policies]
+    try:
+        for p, state in zip(policies, saved):
+            p.load_state_dict({k: h.to(state[k].dtype) for k, h in _half(state).items()})
+        yield
+    finally:
+        for p, state in zip(policies, saved):
+            p.load_state_dict(state)
 
 
 def compact_checkpoint(src: str | Path, dst: str | Path, meta: dict | None = None) -> Path:

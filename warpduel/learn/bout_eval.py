@@ -49,7 +49,7 @@ BEST_JSON = "best.json"
 PAIRING_STATS = ("decisive_share", "red_wins", "blue_wins", "draw_share", "fall_share", "out_share",
                  "damage_share", "touches_per_bout", "mean_closest_m", "met_share")
 # what a best score depends on: another setting makes it another number
-SCORE_SETTINGS = ("bouts", "duration_s", "seed")
+SCORE_SETTINGS = ("bouts", "duration_s", "seed", "as_shipped")
 
 
 @dataclass(frozen=True)
@@ -62,6 +62,7 @@ class EvalConfig:
     anchors: tuple[str, ...] = (ANCHOR_IMITATION,)
     keep_best: bool = True  # checkpoints/best/player_SEAT.pt: the players of the best eval/score
     seed: int = 12345  # the same bouts at every evaluation, so two evaluations differ by the players only
+    as_shipped: bool = True  # the learners play with their weights rounded as a shipped float16 file's
 
     @property
     def enabled(self) -> bool:
@@ -218,7 +219,8 @@ class BoutEvaluator:
             self.best = None  # scored under other settings: not comparable, the next evaluation replaces it
 
     def score_settings(self) -> dict:
-        return {"bouts": self.cfg.bouts, "duration_s": self.duration, "seed": self.cfg.seed}
+        return {"bouts": self.cfg.bouts, "duration_s": self.duration, "seed": self.cfg.seed,
+                "as_shipped": self.cfg.as_shipped}
 
     def __call__(self, iteration: int, metrics: dict) -> None:
         if iteration % self.cfg.every:
@@ -228,7 +230,10 @@ class BoutEvaluator:
     def play(self):
         from warpduel.bout import run_bouts
 
-        with training_untouched(self.policies, self.device):
+        from warpduel.ship import played_as_shipped
+
+        rounded = played_as_shipped(self.policies) if self.cfg.as_shipped else contextlib.nullcontext()
+        with training_untouched(self.policies, self.device), rounded:
             self.env.load_state_dict(self._start)
             return run_bouts(self.sport, self.players, self.pairs, duration=self.duration, seed=self.cfg.seed,
                              device=self.device, env=self.env)
