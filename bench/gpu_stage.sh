@@ -172,7 +172,8 @@ case ${1:-} in
     a=tr240_boxing_fl; best=campaign/gpu/$a/checkpoints/best
     [ -f "$best/player_red.pt" ] || { echo "boxing-lowlr-blue starts from $best: carry the store campaign/gpu/$a"; exit 2; }
     common=(--from "$(src pre_boxing)" --config "campaign/gpu/$a/config.toml" --init-players "$best/player_red.pt"
-      --init-players "$best/player_blue.pt" --set ppo.adaptive_lr=false --set "ppo.lr=${LR:-2e-5}" --set "eval.every=${EVAL_EVERY:-40}")
+      --init-players "$best/player_blue.pt" --set ppo.adaptive_lr=false --set "ppo.lr=${LR:-2e-5}" --set "eval.every=${EVAL_EVERY:-40}"
+      --set "eval.bouts=${EVAL_BOUTS:-64}")  # on a GPU 64 bouts a pairing take about the time 16 do: a surer best
     train transfer boxing tr240_boxing_lowlr "${TR_MIN:-8}" "${common[@]}" > "$OUT/tc.txt" &
     train transfer boxing tr240_boxing_blue "${TR_MIN:-8}" "${common[@]}" --set schedule.frozen_seat=red > "$OUT/td.txt" &
     wait; cat "$OUT/tc.txt" "$OUT/td.txt"; rm -f "$OUT/tc.txt" "$OUT/td.txt" ;;
