@@ -34,24 +34,6 @@ def pack_command(
                   + f" ({total / 1e6:.1f} MB)")
 
 
-@campaign_app.command("keep-decoder")
-def keep_decoder_command(
-    run_dir: Path = typer.Argument(..., help="A transfer run directory or store without decoder_source.pt."),
-    pretrain: Path = typer.Argument(..., help="A pretrain run, store, checkpoint or decoder.pt of the same sport, "
-                                              "architecture and physics."),
-    force: bool = typer.Option(False, "--force", help="Replace a decoder_source.pt the run already has."),
-) -> None:
-    """Give a transfer run written before runs kept their starting decoder the decoder_source.pt
-    that `--resume` reads, so it resumes after its own pretrain run is gone.
-
-    The resumed weights come from the run's checkpoint; the decoder must fit its players' shapes,
-    exploration noise and physics (checked).
-    """
-    from warpduel.campaign import keep_decoder
-
-    console.print(f"{run_dir}: resumes with the decoder description of {pretrain} ({keep_decoder(run_dir, pretrain, force)})")
-
-
 @campaign_app.command("players")
 def players_command(
     run_dir: Path = typer.Argument(..., help="A transfer run directory or campaign store (checkpoints/latest.pt)."),

@@ -131,12 +131,12 @@ def test_bench_train_prints_samples_raw_rate_and_ratio_per_stage(cli, monkeypatc
         assert phases["update"] == pytest.approx(phased["update_s"], rel=0.25)
         assert sum(r["phase_shares"].values()) == pytest.approx(1.0)
     # each stage's raw step at the physics it trained under: the shipped boxing decoder's for the
-    # transfer (what it recorded; 480 Hz for files without a record), the default for the pretraining
+    # transfer (what it recorded), the default for the pretraining
     from warpduel.config import dynamics_of
     from warpduel.players import read_decoder
 
     shipped = dynamics_of(read_decoder(Path(__file__).parents[1] / "assets" / "policies" / "boxing_imitation.pt")
-                          .get("meta"))["physics_hz"]
+                          ["meta"])["physics_hz"]
     trained = [runs[r["stage"]][0].sim.physics_hz for r in rows]
     assert raw_physics == trained == [r["physics_hz"] for r in rows] == [240, shipped]
 

@@ -80,7 +80,7 @@ def _evaluator(tmp_path, cfg: EvalConfig = EVAL, sport: str = "boxing", shared: 
     entry = get(sport)
     policies = [build_player_policy(sport, entry.obs_dim, dec["decoder"]["body_dim"], entry.action_dim, path, dec,
                                     "cpu") for _ in range(1 if shared else 2)]
-    sim = with_dynamics(SimConfig(), dynamics_of(dec.get("meta")))
+    sim = with_dynamics(SimConfig(), dynamics_of(dec["meta"]))
     anchors = load_anchors(cfg, sport, path, sim.dynamics())
     names = ("shared",) if shared else ("red", "blue")
     return BoutEvaluator(cfg, sport, names, policies, anchors, sim=sim, device="cpu", obs_dim=entry.obs_dim,
@@ -185,7 +185,7 @@ def test_bad_eval_settings_fail_before_any_world(tmp_path, cli):
     from warpduel.sports import get
 
     dec = read_decoder(path)
-    other = {**dynamics_of(dec.get("meta")), "physics_hz": 240}  # the tiny decoder's: 480 Hz
+    other = {**dynamics_of(dec["meta"]), "physics_hz": 480}  # the tiny decoder's: 240 Hz
     entry = get("boxing")
     policy = build_player_policy("boxing", entry.obs_dim, dec["decoder"]["body_dim"], entry.action_dim, path, dec, "cpu")
     save_player(tmp_path / "other.pt", "boxing", entry.obs_dim, policy, sim=other)

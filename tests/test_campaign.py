@@ -211,16 +211,6 @@ def test_resume_with_fewer_iterations_than_done_is_refused(run, clip_file, tmp_p
     assert pretrain(_cfg(clip_file, 4), copy, resume=True).iterations == 4
 
 
-def test_keep_decoder_with_its_arguments_swapped_says_which_is_which(run, tmp_path):
-    """The pretrain run given first (where the transfer run goes) read as an unknown key 'motion'."""
-    from warpduel.campaign import keep_decoder
-
-    with pytest.raises(WarpduelError, match="a pretrain run, not a transfer run") as e:
-        keep_decoder(run, tmp_path / "transfer")
-    assert "the first argument is the transfer run" in str(e.value) and "\n" not in str(e.value)
-    assert not (run / "decoder_source.pt").exists()
-
-
 def test_players_into_a_folder_whose_parent_is_missing_is_refused(run, tmp_path, cli):
     """As every other -o: a typo in the path does not create a tree of folders."""
     res = cli("campaign", "players", str(run), "-o", str(tmp_path / "nodir" / "x"))

@@ -23,12 +23,15 @@ REPO = Path(__file__).resolve().parents[1]
 DUR = "0.2"  # 6 control steps: CPU steps cost ~0.4 s each
 
 
-def _tiny_player(path, sport: str, seed: int):
+def _tiny_player(path, sport: str, seed: int, sim: dict | None = None):
+    """A player file as transfer writes one (untrained, tiny), learnt under ``sim`` (default: the defaults)."""
+    from warpduel.config import SimConfig
+    from warpduel.players import save_player
+
     torch.manual_seed(seed)
     cfg = PolicyConfig.for_sport(sport, encoder_hidden=(8,), expert_hidden=(8,), value_hidden=(8,))
     policy = Policy(get_sport(sport).obs_dim, cfg)
-    torch.save({"format": "warpduel-player-1", "sport": sport, "obs_dim": get_sport(sport).obs_dim,
-                "policy_config": cfg.to_dict(), "state_dict": policy.state_dict()}, path)
+    save_player(Path(path), sport, get_sport(sport).obs_dim, policy, sim=sim or SimConfig().dynamics())
     return str(path)
 
 
@@ -147,10 +150,12 @@ def test_shipped_players_fight_by_default(sport, trained_on, tmp_path, capsys, m
     assert imitation_player(sport).policy.obs_dim == get_sport(sport).obs_dim
 
 
-def _tiny_decoder(path, sport: str):
+def _tiny_decoder(path, sport: str, sim: dict | None = None):
+    from warpduel.config import SimConfig
+
     torch.manual_seed(7)
     cfg = PolicyConfig.for_sport(sport, expert_hidden=(8,))
-    Policy(798, cfg).save_decoder(path, meta={"sport": sport})
+    Policy(798, cfg).save_decoder(path, sport=sport, sim=sim or SimConfig().dynamics())
     return path
 
 
@@ -188,18 +193,15 @@ def test_eval_consistent(tmp_path, ckpts, capsys, monkeypatch):
 def test_eval_sits_the_imitation_baseline_out_when_its_physics_differ(tmp_path, capsys, monkeypatch):
     """A player trained at 240 Hz meets the random baseline; the 480 Hz imitation baseline would
     refuse to share its worlds, so it sits out with a note instead of failing the eval."""
-    from warpduel.config import SimConfig, dynamics_of
+    from warpduel.config import SimConfig
 
     shipped = tmp_path / "policies"
     shipped.mkdir()
-    _tiny_decoder(shipped / "boxing_imitation.pt", "boxing")  # no recorded physics: the legacy 480 Hz
+    _tiny_decoder(shipped / "boxing_imitation.pt", "boxing", sim={**SimConfig().dynamics(), "physics_hz": 480})
     monkeypatch.setenv("WARPDUEL_POLICY_DIR", str(shipped))
     player = tmp_path / "p240.pt"
     _tiny_player(player, "boxing", 3)
-    ckpt = torch.load(player, weights_only=True)
-    sim = {**dynamics_of(None), "physics_hz": 240}
-    assert sim["physics_hz"] != dynamics_of(None)["physics_hz"] and SimConfig().physics_hz == 240
-    torch.save({**ckpt, "meta": {"sim": sim}}, player)
+    assert SimConfig().physics_hz == 240
     code, out, err = _cli(["eval", "--sport", "boxing", str(player), "--bouts", "2", "--duration", "0.1",
                            "--device", "cpu", "--json"], capsys)
     assert code == 0, err

@@ -13,7 +13,7 @@ import pytest
 
 ROOT = Path(__file__).parents[1]
 COMMANDS = ["", "fight", "eval", "track", "bench", "plot", "pretrain", "transfer", "motion", "motion inspect",
-            "motion import", "motion preview", "campaign", "campaign pack", "campaign players", "campaign keep-decoder"]
+            "motion import", "motion preview", "campaign", "campaign pack", "campaign players"]
 
 
 def _help(command: str) -> str:

@@ -8,8 +8,7 @@ import numpy as np
 import pytest
 import warp as wp
 
-from warpduel.envs.imitation_config import (AUTHORS_JOINT_ERROR_NORM, AUTHORS_JOINT_WEIGHTS, ImitationRewardConfig,
-                                             upgrade_saved_reward)
+from warpduel.envs.imitation_config import AUTHORS_JOINT_ERROR_NORM, AUTHORS_JOINT_WEIGHTS, ImitationRewardConfig
 from warpduel.envs.imitation_reward import ImitationReward, reference_numpy
 from warpduel.kernels.body_state import body_state_dim
 from warpduel.pretrain import PretrainConfig, apply_overrides
@@ -122,7 +121,7 @@ def test_the_authors_weights_cover_every_joint_and_their_errors_are_23_times_mil
 
 def test_end_effectors_are_measured_at_their_centre_of_mass():
     """A hand turned about its wrist, the wrist in place: an end-effector error at the hand's
-    centre of mass, none at the wrist joint (runs saved before ee_at_com)."""
+    centre of mass, none at the wrist joint (ee_at_com off)."""
     rng = np.random.default_rng(5)
     q, qd, bs = _states(rng, 1, 0.2)
     hand = LINKS.index("rwrist")
@@ -139,22 +138,12 @@ def test_end_effectors_are_measured_at_their_centre_of_mass():
     assert expect == 0.0 < (moved**2).sum()
 
 
-def test_a_run_saved_before_the_divisor_keeps_its_weighted_mean():
-    saved = {k: v for k, v in dataclasses.asdict(ImitationRewardConfig(joint_weights=())).items()
-             if k not in ("joint_error_norm", "ee_at_com")}
-    upgraded = upgrade_saved_reward({"imitation": {"reward": saved}})["imitation"]["reward"]
-    assert upgraded["joint_error_norm"] == 0.0 and upgraded["ee_at_com"] is False
-    # saved with the divisor (session 15) but before ee_at_com: only the end effectors go back
-    with_norm = upgrade_saved_reward({"imitation": {"reward": {**saved, "joint_error_norm": 119.7}}})
-    assert with_norm["imitation"]["reward"]["joint_error_norm"] == 119.7
-    assert with_norm["imitation"]["reward"]["ee_at_com"] is False
-    # what --resume, track and shipped decoders read a saved config with
-    cfg = apply_overrides(PretrainConfig(), {"imitation": {"reward": saved}}, "saved")
-    assert cfg.imitation.reward.joint_error_norm == 0.0 and cfg.imitation.reward.joint_weights == ()
-    new = dataclasses.asdict(PretrainConfig().imitation.reward)  # saved with the setting: kept as saved
+def test_a_partial_reward_table_takes_the_defaults_for_what_it_leaves_out():
+    """A user's partial table is not a saved run's (those are converted: tests/test_formats.py)."""
+    new = dataclasses.asdict(PretrainConfig().imitation.reward)
     assert apply_overrides(PretrainConfig(), {"imitation": {"reward": new}}, "saved").imitation.reward == \
         PretrainConfig().imitation.reward
-    # a user's partial table is not a saved run's: the new defaults apply to what it leaves out
     partial = apply_overrides(PretrainConfig(), {"imitation": {"reward": {"k_pose": 20.0}}}, "user")
     assert partial.imitation.reward.joint_error_norm == AUTHORS_JOINT_ERROR_NORM
     assert partial.imitation.reward.ee_at_com is True
+    assert partial.imitation.reward.k_pose == 20.0

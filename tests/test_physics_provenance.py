@@ -11,7 +11,7 @@ import torch
 from tests.test_fight import DUR, _cli, _tiny_player
 from tests.test_transfer import _decoder
 from warpduel.bout import load_player, players_physics, run_bouts
-from warpduel.config import LEGACY_DYNAMICS, SimConfig
+from warpduel.config import SimConfig
 from warpduel.errors import WarpduelError
 from warpduel.learn.config import PPOConfig
 from warpduel.transfer import TransferConfig, transfer
@@ -21,14 +21,25 @@ FAST = dataclasses.replace(SimConfig(), physics_hz=120).dynamics()
 
 def _with_physics(path, dynamics):
     payload = torch.load(path, weights_only=True)
-    payload["meta"] = {**payload.get("meta", {}), "sim": dynamics}
+    payload["meta"] = {**payload["meta"], "sim": dynamics}
     torch.save(payload, path)
     return str(path)
 
 
-def test_files_without_a_record_learnt_under_480_hz_and_new_ones_record_theirs(tmp_path):
+def test_files_record_their_physics_and_files_without_a_record_are_converted_at_480_hz(tmp_path, capsys):
+    """Files from before the physics were recorded learnt under 480 Hz: the package refuses them,
+    naming the converter, which records that."""
+    from warpduel.convert import LEGACY_DYNAMICS, main as convert
+
     assert SimConfig().physics_hz == 240 and LEGACY_DYNAMICS["physics_hz"] == 480
-    old = load_player(_tiny_player(tmp_path / "old.pt", "boxing", 1), "boxing")
+    path = tmp_path / "old.pt"
+    payload = torch.load(_tiny_player(path, "boxing", 1), weights_only=True)
+    torch.save({k: v for k, v in payload.items() if k not in ("meta", "format_version")}, path)  # the old layout
+    with pytest.raises(WarpduelError, match="old.pt: written by an older warpduel .no complete record of the physics") as e:
+        load_player(str(path), "boxing")
+    assert f"python -m warpduel.convert {path}" in str(e.value)
+    assert convert([str(path)]) == 0 and "meta.sim recorded (480 Hz" in capsys.readouterr().out
+    old = load_player(str(path), "boxing")
     new = load_player(_with_physics(_tiny_player(tmp_path / "new.pt", "boxing", 2), FAST), "boxing")
     assert old.sim == LEGACY_DYNAMICS and new.sim == FAST
     assert players_physics([load_player("random", "boxing"), new]) == FAST
@@ -68,12 +79,13 @@ def test_fight_refuses_mixed_physics_unless_asked(tmp_path, capsys):
 
 
 def test_transfer_takes_the_decoders_physics_or_refuses_other_settings(tmp_path):
-    path, _ = _decoder(tmp_path, "fencing")  # no record: learnt at 480 Hz
+    path, policy = _decoder(tmp_path, "fencing")
+    policy.save_decoder(path, sport="fencing", sim=FAST)  # learnt at 120 Hz
     tiny = PPOConfig(steps_per_env=2, minibatch_size=4, epochs=1)
     cfg = TransferConfig(sport="fencing", source=str(path), worlds=2, iterations=1, ppo=tiny)
     transfer(cfg, tmp_path / "run")
-    assert "physics_hz = 480" in (tmp_path / "run" / "config.toml").read_text()
-    other = dataclasses.replace(cfg, sim=dataclasses.replace(SimConfig(), physics_hz=120))
+    assert "physics_hz = 120" in (tmp_path / "run" / "config.toml").read_text()
+    other = dataclasses.replace(cfg, sim=dataclasses.replace(SimConfig(), physics_hz=480))
     with pytest.raises(WarpduelError, match="other physics"):
         transfer(other, tmp_path / "run2")
     assert not (tmp_path / "run2").exists()

@@ -7,6 +7,7 @@ import math
 import pytest
 import torch
 
+from warpduel.config import SimConfig
 from warpduel.errors import WarpduelError
 from warpduel.learn.normalizer import Moments, RunningNormalizer
 from warpduel.policy import Policy, PolicyConfig
@@ -111,7 +112,7 @@ def test_gradient_flows_to_encoder_decoder_and_critic_not_stored_state():
         assert all(q.grad is not None and q.grad.abs().sum() > 0 for q in m.parameters())
 
 
-def test_rescaled_value_is_unchanged_and_older_files_load_unscaled():
+def test_rescaled_value_is_unchanged():
     p = make()
     obs = torch.randn(9, OBS)
     before = p.value(obs)
@@ -119,17 +120,16 @@ def test_rescaled_value_is_unchanged_and_older_files_load_unscaled():
     p.rescale_value(torch.tensor(-3.0), torch.tensor(0.5))
     torch.testing.assert_close(p.value(obs), before, rtol=1e-5, atol=1e-5)
     assert (float(p.value_loc), float(p.value_scale)) == (-3.0, 0.5)
-    # a policy saved before the scale existed computed the raw critic: it loads as the identity
+    # a state without the scale (a file of the old layout) does not load: warpduel.convert adds it
     old = {k: v for k, v in make().state_dict().items() if k not in ("value_loc", "value_scale")}
-    p.load_state_dict(old)
-    assert (float(p.value_loc), float(p.value_scale)) == (0.0, 1.0)
-    torch.testing.assert_close(p.value(obs), p.critic(p.obs_norm(obs)).squeeze(-1))
+    with pytest.raises(RuntimeError, match="value_loc"):
+        p.load_state_dict(old)
 
 
 def test_decoder_round_trip_into_a_bigger_task_encoder(tmp_path):
     src = make(seed=1)
     src.obs_norm.update(Moments.of_batch(torch.randn(500, OBS) * 3 + 1))
-    path = src.save_decoder(tmp_path / "decoder.pt")
+    path = src.save_decoder(tmp_path / "decoder.pt", sport="boxing", sim=SimConfig().dynamics())
     dst = make(obs_dim=40, seed=2)  # sport observation: same body state, larger task part
     before_encoder = {k: v.clone() for k, v in dst.encoder.state_dict().items()}
     dst.load_decoder(path)
@@ -152,7 +152,7 @@ def test_decoder_round_trip_into_a_bigger_task_encoder(tmp_path):
 
 
 def test_decoder_file_mismatch_is_a_clear_error(tmp_path):
-    path = make().save_decoder(tmp_path / "d.pt")
+    path = make().save_decoder(tmp_path / "d.pt", sport="boxing", sim=SimConfig().dynamics())
     other = Policy(OBS, PolicyConfig(num_experts=3, body_dim=10, action_dim=3, expert_hidden=(8, 8)))
     with pytest.raises(WarpduelError, match="num_experts"):
         other.load_decoder(path)

@@ -115,17 +115,6 @@ def test_a_pool_world_keeps_its_snapshot_until_its_bout_ends(tmp_path):
     assert all(0 <= int(c) < 3 for c in pool.choice[1][[0, 3]])
     assert torch.equal(pool.omega[1][0], uniform) and torch.equal(pool.omega[1][3], uniform)
 
-    # a checkpoint from before per-world draws: its one active snapshot plays all of a side's worlds
-    old = {k: v for k, v in pool.state_dict().items() if k not in ("choice", "generator")}
-    old["active"] = [2, 1]
-    saved = [[{k: v.clone() for k, v in snap.items()} for snap in side] for side in old["snapshots"]]
-    for net in pool.players[0]:  # the saved weights, not the live networks, must come back
-        with torch.no_grad():
-            next(net.parameters()).add_(1.0)
-    pool.load_state_dict(old | {"snapshots": saved})
-    assert pool.choice[0].tolist() == [2] * 4 and pool.choice[1].tolist() == [1] * 4
-    assert all(_same(net.state_dict(), snap) for net, snap in zip(pool.players[0], saved[0], strict=True))
-
 
 def test_resume_with_a_pool_is_exact(tmp_path):
     """Size 3: the snapshots the pool worlds play at the resume stay in the pool, so their draws
@@ -227,9 +216,6 @@ def test_pfsp_draws_the_snapshots_the_learner_does_not_beat(tmp_path):
     assert pool.scores[1].tolist() == [[3.0, 1.5], [2.0, 0.0], [0.0, 0.0]]
     pool.load_state_dict(saved)
     assert pool.scores[1].tolist() == [[6.0, 6.0], [6.0, 3.0], [4.0, 0.0]]
-    old = {k: v for k, v in saved.items() if k != "scores"}  # a checkpoint from before the scores
-    pool.load_state_dict(old)
-    assert [s.tolist() for s in pool.scores] == [[[0.0, 0.0]] * 3] * 2
 
 
 def test_a_compact_store_may_change_its_pool_and_a_full_run_may_not(tmp_path):
@@ -301,7 +287,6 @@ def test_a_gated_pool_keeps_its_opponent_until_the_learner_beats_it(tmp_path):
     assert pool.gate_metrics()["blue/vs_pool_gate_score"] == pytest.approx(0.9)
     with pytest.raises(WarpduelError, match="join_score must be in"):
         PoolConfig(size=2, join_score=1.0).validate()
-
 
 
 def test_a_gated_run_reports_its_gate_scores(tmp_path):

@@ -37,17 +37,7 @@ def test_spec_defaults():
     assert PPOConfig.from_dict(c.to_dict()) == c
 
 
-def test_settings_saved_by_older_runs_upgrade():
-    """Runs saved before the rollout length per world was the knob resume with the same rollout:
-    samples_per_iter / worlds steps per world, and the never-read horizon dropped."""
-    from warpduel.learn.config import upgrade_run_settings
-
-    old = {"lr": 5e-5, "samples_per_iter": 1536, "horizon": 900}
-    assert PPOConfig.from_dict(old, worlds=64) == PPOConfig(lr=5e-5, steps_per_env=24)
-    assert upgrade_run_settings({"worlds": 64, "ppo": old}, worlds=4096)["ppo"] == {"lr": 5e-5, "steps_per_env": 24}
-    assert upgrade_run_settings({"ppo": old}, worlds=4)["ppo"]["steps_per_env"] == 384  # the config's worlds
-    with pytest.raises(WarpduelError, match="needs the number of worlds"):
-        PPOConfig.from_dict(old)
+def test_unknown_ppo_keys_are_refused():
     with pytest.raises(WarpduelError, match="unknown keys"):
         PPOConfig.from_dict({"bogus": 1})
 
@@ -353,12 +343,7 @@ def test_value_statistics_follow_the_returns_at_the_set_rate():
     torch.testing.assert_close((loc2, s2**2), (loc, 0.75 * (v1 + m1**2) + 0.25 * (v2 + m2**2) - loc**2))
 
 
-def test_runs_saved_before_value_norm_keep_the_raw_critic():
-    saved = {k: v for k, v in PPOConfig().to_dict().items() if k not in ("value_norm", "value_norm_rate", "value_clip")}
-    assert PPOConfig.from_dict(saved).value_norm is False
-    assert PPOConfig.from_dict({**saved, "value_norm": True}).value_norm is True  # e.g. --set on resume
-    assert PPOConfig.from_dict({"lr": 5e-5, "epochs": 5}).value_norm is True  # a recipe file: the default
-    assert PPOConfig.from_dict({**saved, "value_norm_rate": 0.05}).value_norm is True  # a new key: a new table
+def test_value_norm_rate_must_be_in_the_unit_interval():
     with pytest.raises(WarpduelError, match="value_norm_rate"):
         PPOConfig(value_norm_rate=0.0).validate()
 

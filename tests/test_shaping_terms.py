@@ -121,11 +121,12 @@ def test_bad_settings_are_refused_in_one_line(key, value, words):
         dataclasses.replace(BoxingConfig(), **{key: value}).validate()
 
 
-def test_a_checkpoint_from_before_the_potential_loads(env):
+def test_the_potential_term_s_previous_closeness_is_checkpointed(env):
     env.reset()
     env.step(torch.zeros(E, 2, 51))
     state = env.state_dict()
     assert "prev_close" in state
-    old = {k: v for k, v in state.items() if k != "prev_close"}
-    env.load_state_dict(old)  # no KeyError: the array keeps its value
+    old = {k: v for k, v in state.items() if k != "prev_close"}  # the old layout: warpduel.convert adds it
+    with pytest.raises(KeyError):
+        env.load_state_dict(old)
     env.load_state_dict(state)

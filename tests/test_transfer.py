@@ -8,7 +8,7 @@ import shutil
 import pytest
 import torch
 
-from warpduel.config import load_toml
+from warpduel.config import SimConfig, load_toml
 from warpduel.errors import WarpduelError
 from warpduel.learn.config import PPOConfig
 from warpduel.learn.schedule import TransferSchedule
@@ -22,7 +22,7 @@ def _decoder(tmp_path, sport, action_std=0.1):
     """An imitation policy's decoder file, as pretrain writes it (untrained weights)."""
     policy = Policy(3 * 266, PolicyConfig.for_sport(sport, action_std=action_std))
     path = tmp_path / f"{sport}_decoder.pt"
-    policy.save_decoder(path, meta={"sport": sport, "iteration": 0, "action_std": action_std})
+    policy.save_decoder(path, sport=sport, sim=SimConfig().dynamics(), meta={"iteration": 0})
     return path, policy
 
 
@@ -44,8 +44,8 @@ def test_transfer_smoke_and_frozen_decoder(sport, tmp_path):
 
 def test_e2e_schedule_trains_the_decoder(tmp_path):
     imitation = Policy(3 * 266, PolicyConfig.for_sport("boxing", action_std=0.05, alpha=0.5, obs_clip=5.0))
-    path = imitation.save_decoder(tmp_path / "decoder.pt", meta={"sport": "boxing", "iteration": 0,
-                                                                 **imitation.decoder_settings()})
+    path = imitation.save_decoder(tmp_path / "decoder.pt", sport="boxing", sim=SimConfig().dynamics(),
+                                  meta={"iteration": 0})
     cfg = TransferConfig(sport="boxing", source=str(path), worlds=2, iterations=1, checkpoint_every=1,
                          shared_policy=True, schedule=TransferSchedule("e2e"),
                          ppo=PPOConfig(steps_per_env=16, minibatch_size=16, epochs=1, lr=1e-3))
@@ -125,11 +125,12 @@ def test_flags_given_beat_the_config_file(tmp_path, transfer_cli):
     assert saved["schedule"]["enc_only_iters"] == 5 and saved["schedule"]["alternate_every"] == 4
 
 
-def test_a_run_resumes_after_its_pretrain_run_is_gone(tmp_path, cli):
+def test_a_run_resumes_after_its_pretrain_run_is_gone(tmp_path, cli, capsys):
     """A transfer keeps the decoder it started from (decoder_source.pt) and resumes from that copy;
-    a run written before that (here: the copy removed) gets one from `campaign keep-decoder`,
-    which refuses decoders of another sport or shape; `campaign pack` keeps it in float16."""
-    from warpduel.campaign import keep_decoder, pack
+    a run written before that (here: the copy removed) is refused in one line naming the converter,
+    whose --decoder gives it one and refuses decoders of another sport, shape, noise or α;
+    `campaign pack` keeps it in float16."""
+    from warpduel.convert import keep_decoder
 
     path, _ = _decoder(tmp_path, "fencing")
     cfg = TransferConfig(sport="fencing", source=str(path), worlds=2, iterations=1, checkpoint_every=1,
@@ -141,37 +142,41 @@ def test_a_run_resumes_after_its_pretrain_run_is_gone(tmp_path, cli):
     path.rename(tmp_path / "moved.pt")  # the pretrain run is gone
     assert transfer(dataclasses.replace(cfg, iterations=2), run, resume=True).iterations == 2
 
+    from warpduel.campaign import pack
+
     sizes = pack(run, tmp_path / "store")
     assert "decoder_source.pt" in sizes
     stored = torch.load(tmp_path / "store" / "decoder_source.pt", weights_only=True)
     assert all(v.dtype == torch.float16 for v in stored["state_dict"].values())
 
     kept.unlink()
-    with pytest.raises(WarpduelError, match="which is gone") as e:
+    with pytest.raises(WarpduelError, match="written by an older warpduel .no decoder_source.pt") as e:
         transfer(dataclasses.replace(cfg, iterations=3), run, resume=True)
-    assert "keep-decoder" in str(e.value)
+    assert f"python -m warpduel.convert {run} --decoder PRETRAIN_RUN" in str(e.value)
+    res = cli("campaign", "players", str(run))
+    assert res.returncode == 2 and "python -m warpduel.convert" in res.stderr and "Traceback" not in res.stderr
     boxing, _ = _decoder(tmp_path, "boxing")
-    res = cli("campaign", "keep-decoder", str(run), str(boxing))
-    assert res.returncode == 2 and "for boxing, not fencing" in res.stderr and not kept.exists()
+    with pytest.raises(WarpduelError, match="for boxing, not fencing"):
+        keep_decoder(run, boxing)
     other = Policy(3 * 266, PolicyConfig.for_sport("fencing", expert_hidden=(64, 64), action_std=0.1))
-    other.save_decoder(tmp_path / "narrow.pt", meta={"sport": "fencing", "action_std": 0.1})
+    other.save_decoder(tmp_path / "narrow.pt", sport="fencing", sim=SimConfig().dynamics())
     with pytest.raises(WarpduelError, match="does not fit"):
         keep_decoder(run, tmp_path / "narrow.pt")
     noisy, _ = _decoder(tmp_path, "fencing", action_std=0.05)
     with pytest.raises(WarpduelError, match="noise std 0.05"):
         keep_decoder(run, noisy)
     other = Policy(3 * 266, PolicyConfig.for_sport("fencing", alpha=0.5))  # players of that age had α 0.9
-    other.save_decoder(tmp_path / "alpha.pt", meta={"sport": "fencing", **other.decoder_settings()})
+    other.save_decoder(tmp_path / "alpha.pt", sport="fencing", sim=SimConfig().dynamics())
     with pytest.raises(WarpduelError, match="policy.alpha = 0.5"):
         keep_decoder(run, tmp_path / "alpha.pt")
-    other.save_decoder(path, meta={"sport": "fencing", **other.decoder_settings()})  # where the run's --from was
-    with pytest.raises(WarpduelError, match="policy.alpha = 0.5"):  # nor is it taken on a resume
-        transfer(dataclasses.replace(cfg, iterations=3), run, resume=True)
-    path.unlink()
-    res = cli("campaign", "keep-decoder", str(run), str(tmp_path / "moved.pt"))
-    assert res.returncode == 0, res.stderr
-    with pytest.raises(WarpduelError, match="already keeps the decoder"):
-        keep_decoder(run, tmp_path / "moved.pt")
+    assert not kept.exists()
+    from warpduel.convert import main as convert
+
+    capsys.readouterr()
+    assert convert([str(run), "--check"]) == 2
+    assert "--decoder PRETRAIN_RUN gives it one" in capsys.readouterr().err
+    assert convert([str(run), "--decoder", str(tmp_path / "moved.pt")]) == 0 and kept.is_file()
+    assert convert([str(run), "--check"]) == 0  # nothing left to convert
     assert transfer(dataclasses.replace(cfg, iterations=3), run, resume=True).iterations == 3
 
 
@@ -338,8 +343,7 @@ def test_campaign_players_gives_a_stores_players_to_fight(tmp_path, cli):
 
 def _player(tmp_path, name, sport="boxing", sim=None, **policy):
     """A player file as transfer saves one, with weights unlike any fresh policy's; by default under
-    the physics of ``_decoder``'s file, which records none (the legacy 480 Hz)."""
-    from warpduel.config import dynamics_of
+    the physics of ``_decoder``'s file (the default)."""
     from warpduel.players import save_player
     from warpduel.sports import get
 
@@ -349,7 +353,7 @@ def _player(tmp_path, name, sport="boxing", sim=None, **policy):
     with torch.no_grad():
         for p in player.parameters():
             p.add_(torch.randn_like(p))
-    return save_player(tmp_path / f"{name}.pt", sport, obs_dim, player, sim=sim or dynamics_of(None)), player
+    return save_player(tmp_path / f"{name}.pt", sport, obs_dim, player, sim=sim or SimConfig().dynamics()), player
 
 
 def test_init_players_start_each_seat_from_its_file_and_a_resume_keeps_the_checkpoint(tmp_path, cli):
@@ -375,14 +379,12 @@ def test_init_players_start_each_seat_from_its_file_and_a_resume_keeps_the_check
 
 
 def test_init_players_refuses_wrong_counts_physics_and_architecture_before_writing(tmp_path):
-    from warpduel.config import SimConfig
-
     path, _ = _decoder(tmp_path, "boxing")
     red, _ = _player(tmp_path, "red")
     base = TransferConfig(sport="boxing", source=str(path), worlds=2, iterations=1)
     with pytest.raises(WarpduelError, match="2 player files for the shared policy"):
         transfer(dataclasses.replace(base, shared_policy=True, init_players=(str(red), str(red))), tmp_path / "a")
-    other_hz, _ = _player(tmp_path, "hz", sim=SimConfig().dynamics())  # 240 Hz under a 480 Hz decoder
+    other_hz, _ = _player(tmp_path, "hz", sim={**SimConfig().dynamics(), "physics_hz": 480})  # under a 240 Hz decoder
     with pytest.raises(WarpduelError, match="other physics than this run"):
         transfer(dataclasses.replace(base, init_players=(str(other_hz),)), tmp_path / "b")
     wide, _ = _player(tmp_path, "wide", num_experts=4)

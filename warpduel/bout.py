@@ -104,7 +104,7 @@ def imitation_player(sport: str, path: Path | None = None, seed: int = 0) -> Pla
         entry = registry.get(sport)
         policy = build_player_policy(sport, entry.obs_dim, body_dim, entry.action_dim, path, decoder, "cpu")
     policy.eval()
-    return Player(IMITATION, policy, str(path), sim=dynamics_of(decoder.get("meta")))
+    return Player(IMITATION, policy, str(path), sim=dynamics_of(decoder["meta"]))
 
 
 def load_player(spec: str, sport: str, name: str | None = None) -> Player:

@@ -15,6 +15,7 @@ import shutil
 from pathlib import Path
 
 from warpduel.errors import WarpduelError
+from warpduel.formats import stamped
 from warpduel.learn.checkpoint import atomic_torch_save, read_checkpoint
 from warpduel.learn.rundir import BEST_PLAYERS, KEPT_PLAYERS
 
@@ -31,13 +32,10 @@ def compact_payload(payload: dict, keep_optimizer: bool = False, half: bool = Tr
         if name.startswith("policy"):
             state[name] = _half(part) if half else part
         elif name.startswith("ppo"):
-            ppo = {k: v for k, v in part.items() if keep_optimizer or k != "optimizer"}
-            if "lr" not in ppo and "optimizer" in part:  # files from before PPO saved its lr
-                ppo["lr"] = float(part["optimizer"]["param_groups"][0]["lr"])
-            state[name] = ppo
+            state[name] = {k: v for k, v in part.items() if keep_optimizer or k != "optimizer"}
     if not state:
         raise WarpduelError("the checkpoint holds no policy to keep")
-    return {**payload, "state": state, "compact": True}
+    return stamped({**payload, "state": state, "compact": True})
 
 
 def pack(run_dir: str | Path, dest: str | Path, *, keep_optimizer: bool = False, half: bool = True,
@@ -152,53 +150,3 @@ def _write_best(src: Path, out: Path, half: bool) -> dict[str, int]:
         written[f"checkpoints/{BEST_PLAYERS}/{f.name}"] = (dest / f.name).stat().st_size
     return written
 
-
-def keep_decoder(run_dir: str | Path, pretrain: str | Path, force: bool = False) -> Path:
-    """Give a transfer run (or store) written before runs kept their starting decoder the decoder
-    file ``--resume`` needs, from ``pretrain`` (a run, store, checkpoint or decoder.pt of the same
-    sport, architecture and physics): the resumed weights come from the run's checkpoint, so only
-    the decoder's shapes, noise, α / observation normalisation and physics matter. Refused when they
-    do not fit the checkpoint."""
-    import torch
-
-    from warpduel.config import read_toml
-    from warpduel.players import check_decoder, check_legacy_settings, read_decoder, resolve_decoder
-    from warpduel.transfer import STARTING_DECODER, config_from_toml, physics_of_decoder
-
-    run = Path(run_dir)
-    if not (run / "config.toml").is_file():
-        raise WarpduelError(f"{run}: not a transfer run directory (no config.toml)")
-    # the two arguments swapped: a pretrain run's config would fail below as an unknown key
-    if {"imitation", "motion"} & set(read_toml(run / "config.toml")):
-        raise WarpduelError(f"{run}: a pretrain run, not a transfer run (the first argument is the transfer run "
-                            f"to give a decoder, the second the pretrain run it comes from)",
-                            hint=f"warpduel campaign keep-decoder TRANSFER_RUN {run}")
-    if (run / STARTING_DECODER).is_file() and not force:
-        raise WarpduelError(f"{run} already keeps the decoder it started from ({STARTING_DECODER})",
-                            hint="--force replaces it (its provenance is then lost)")
-    cfg = config_from_toml(run / "config.toml")
-    latest = read_checkpoint(run / "checkpoints" / "latest.pt")
-    path = resolve_decoder(pretrain)
-    decoder = read_decoder(path)
-    check_decoder(cfg.sport, Path(pretrain), decoder)
-    check_legacy_settings(Path(pretrain), decoder, run)
-    physics_of_decoder(cfg, Path(pretrain), decoder, resume=True)  # the run's saved physics must be the decoder's
-    for name, part in latest["state"].items():
-        if not name.startswith("policy"):
-            continue
-        for key, value in decoder["state_dict"].items():
-            theirs = part.get(f"decoder.{key}")
-            if theirs is None or tuple(theirs.shape) != tuple(value.shape):
-                raise WarpduelError(f"{path}: its decoder does not fit {run}'s players ({key}: "
-                                    f"{tuple(value.shape)} vs {None if theirs is None else tuple(theirs.shape)})")
-        std = float(torch.exp(part["log_std"].float()).mean()) if "log_std" in part else None
-        start = float(decoder.get("meta", {}).get("action_std", 0.1))
-        # the σ of the last iteration trained (annealed, if the run anneals)
-        want = cfg.schedule.explore_std(max(int(latest.get("iteration", 0)) - 1, 0), start)
-        if std is not None and abs(std - want) > 1e-3 * want:
-            annealed = f" (annealed to {want:.4g} by the run's last iteration)" if want != start else ""
-            raise WarpduelError(f"{path}: a decoder trained with noise std {start}{annealed}, {run}'s players "
-                                f"explore with {std:.4g}")
-    from warpduel.ship import compact_checkpoint
-
-    return compact_checkpoint(path, run / STARTING_DECODER, meta={"kept_from": str(pretrain)})

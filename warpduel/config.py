@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any, Callable
 
 from warpduel.errors import WarpduelError
+from warpduel.formats import config_without_version
 
 def asset_path(name: str) -> Path:
     """Path of a file shipped in ``assets/usd``."""
@@ -23,15 +24,12 @@ def asset_path(name: str) -> Path:
 
 CPU_SOLVERS = ("mujoco-warp", "mujoco-c")
 DYNAMICS_KEYS = ("physics_hz", "control_hz", "iterations", "ls_iterations", "use_mujoco_contacts", "action_range")
-# what files written before the physics settings were recorded were trained under (docs/model.md#physics)
-LEGACY_DYNAMICS = {"physics_hz": 480, "control_hz": 30, "iterations": 100, "ls_iterations": 50,
-                   "use_mujoco_contacts": True, "action_range": 3.0}
 
 
-def dynamics_of(meta: dict | None) -> dict[str, Any]:
-    """The recorded physics settings of a player or decoder file's ``meta`` (legacy if none)."""
-    recorded = (meta or {}).get("sim")
-    return {**LEGACY_DYNAMICS, **recorded} if recorded else dict(LEGACY_DYNAMICS)
+def dynamics_of(meta: dict) -> dict[str, Any]:
+    """The recorded physics settings of a player or decoder file's ``meta`` (its reader checked
+    that they are all there: warpduel.formats)."""
+    return {k: meta["sim"][k] for k in DYNAMICS_KEYS}
 
 
 def describe_dynamics_difference(a: dict, b: dict) -> str:
@@ -215,8 +213,8 @@ def layered_settings(base: Any, apply: Callable[[Any, dict, str], Any], *, file:
                      file_name: str = "", flags: dict | None = None, sets: list[str] = ()) -> Any:
     """A command's settings in the one order every command uses: ``base`` (the defaults) < the
     TOML ``file`` (--config) < the ``flags`` the user typed (nested like the TOML) < ``--set``
-    items. ``apply(cfg, mapping, where)`` applies one layer (a stage's own, e.g. with the upgrades
-    of settings older runs saved), and names ``where`` a bad key or value came from."""
+    items. ``apply(cfg, mapping, where)`` applies one layer (a stage's own, e.g. resolving its
+    policy for its sport), and names ``where`` a bad key or value came from."""
     cfg = base
     for layer, where in ((file, file_name or "--config"), (flags, "the command's flags"),
                          (parse_overrides(list(sets)), "--set")):
@@ -268,8 +266,9 @@ def check_seed(seed: int) -> int:
 
 
 def read_toml(path: Path) -> dict[str, Any]:
+    """A TOML config file's settings, its format version checked and taken out (warpduel.formats)."""
     try:
-        return tomllib.loads(Path(path).read_text())
+        data = tomllib.loads(Path(path).read_text())
     except FileNotFoundError:
         raise WarpduelError(f"{path}: config file not found") from None
     except IsADirectoryError:
@@ -280,6 +279,7 @@ def read_toml(path: Path) -> dict[str, Any]:
         raise WarpduelError(f"{path}: not a text file (TOML is UTF-8)") from None
     except tomllib.TOMLDecodeError as e:
         raise WarpduelError(f"{path}: not valid TOML ({e})") from None
+    return config_without_version(path, data)
 
 
 def load_toml(cfg: Any, path: Path) -> Any:

@@ -16,6 +16,7 @@ import torch
 
 from warpduel.config import sport_config
 from warpduel.errors import WarpduelError
+from warpduel.formats import old_player, refuse_outdated, stamped, version_of
 from warpduel.learn.checkpoint import FORMAT as CHECKPOINT_FORMAT, atomic_torch_save
 from warpduel.policy import DECODER_FORMAT, DECODER_SETTINGS, Policy, PolicyConfig, read_decoder
 
@@ -69,15 +70,14 @@ def decoder_from_checkpoint(path: Path) -> Path:
     policy.load_state_dict(state)
     tmp = Path(tempfile.mkdtemp(prefix="warpduel-decoder-"))
     atexit.register(shutil.rmtree, tmp, ignore_errors=True)
-    return policy.save_decoder(tmp / "decoder.pt", meta={"sport": cfg.sport, "iteration": iteration,
-                                                         "sim": cfg.sim.dynamics(), "checkpoint": str(path),
-                                                         **policy.decoder_settings()})
+    return policy.save_decoder(tmp / "decoder.pt", sport=cfg.sport, sim=cfg.sim.dynamics(),
+                               meta={"iteration": iteration, "checkpoint": str(path)})
 
 
 def decoder_origin(decoder_path: Path, decoder: dict) -> Path:
     """The file a user named for this decoder: the checkpoint it was taken from (see
     :func:`decoder_from_checkpoint`, whose decoder.pt is a temporary file), else its own path."""
-    return Path(decoder.get("meta", {}).get("checkpoint") or decoder_path)
+    return Path(decoder["meta"].get("checkpoint") or decoder_path)
 
 
 def check_decoder(sport: str, decoder_path: Path, decoder: dict) -> None:
@@ -85,9 +85,9 @@ def check_decoder(sport: str, decoder_path: Path, decoder: dict) -> None:
     from warpduel.character import inspect_character
     from warpduel.kernels.body_state import body_state_dim
 
-    meta = decoder.get("meta", {})
+    meta = decoder["meta"]
     decoder_path = decoder_origin(decoder_path, decoder)
-    if meta.get("sport") not in (None, sport):
+    if meta["sport"] != sport:
         raise WarpduelError(f"{decoder_path}: an imitation policy for {meta['sport']}, not {sport}",
                             hint=f"pretrain with --sport {sport} first")
     info = inspect_character(sport_config(sport).character_path())
@@ -98,28 +98,14 @@ def check_decoder(sport: str, decoder_path: Path, decoder: dict) -> None:
                             f"{desc['action_dim']}, the {sport} character has {body_dim} / {action_dim}")
 
 
-def check_legacy_settings(decoder_path: Path, decoder: dict, run: Path) -> None:
-    """A decoder given to a run written before runs kept theirs: its players were built with the
-    default α and observation normalisation (players took only the noise from decoders then), so a
-    decoder trained otherwise would change them on resume."""
-    meta = decoder.get("meta", {})
-    for key in (k for k in DECODER_SETTINGS if k != "action_std"):
-        default = getattr(PolicyConfig, key)
-        if key in meta and meta[key] != default:
-            raise WarpduelError(f"{decoder_path}: a decoder trained with policy.{key} = {meta[key]}; {run}'s "
-                                f"players were built with {default}",
-                                hint="give it a decoder of the pretraining it started from")
-
-
 def build_player_policy(sport: str, obs_dim: int, body_dim: int, action_dim: int, decoder_path: Path,
                         decoder: dict, device) -> Policy:
     """A fresh task encoder for the sport's observation on top of the pretrained decoder."""
     check_decoder(sport, decoder_path, decoder)
     desc = decoder["decoder"]
     # The players explore with the noise, filter their expert weights with the α and normalise
-    # observations as the decoder was trained (older files hold only the noise: the defaults).
-    meta = decoder.get("meta", {})
-    shared = {k: type(getattr(PolicyConfig, k))(meta.get(k, getattr(PolicyConfig, k))) for k in DECODER_SETTINGS}
+    # observations as the decoder was trained.
+    shared = {k: type(getattr(PolicyConfig, k))(decoder["meta"][k]) for k in DECODER_SETTINGS}
     cfg = PolicyConfig.for_sport(sport, num_experts=desc["num_experts"], expert_hidden=tuple(desc["expert_hidden"]),
                                  body_dim=body_dim, action_dim=action_dim, **shared)
     policy = Policy(obs_dim, cfg).to(device)
@@ -129,9 +115,9 @@ def build_player_policy(sport: str, obs_dim: int, body_dim: int, action_dim: int
 
 def save_player(path: Path, sport: str, obs_dim: int, policy: Policy, sim: dict) -> Path:
     """A player file: the whole policy and the physics settings ``sim`` it learnt under."""
-    return atomic_torch_save({"format": PLAYER_FORMAT, "sport": sport, "obs_dim": obs_dim,
-                              "policy_config": policy.cfg.to_dict(), "state_dict": policy.state_dict(),
-                              "meta": {"sim": sim}}, path)
+    return atomic_torch_save(stamped({"format": PLAYER_FORMAT, "sport": sport, "obs_dim": obs_dim,
+                                      "policy_config": policy.cfg.to_dict(), "state_dict": policy.state_dict(),
+                                      "meta": {"sim": dict(sim)}}), path)
 
 
 def read_player(path: Path, sport: str, obs_dim: int, action_dim: int) -> tuple[Policy, dict]:
@@ -146,6 +132,8 @@ def read_player(path: Path, sport: str, obs_dim: int, action_dim: int) -> tuple[
     if not isinstance(ckpt, dict) or ckpt.get("format") != PLAYER_FORMAT:
         raise WarpduelError(f"{path}: not a warpduel player checkpoint (format {PLAYER_FORMAT!r})",
                             hint="pass a checkpoints/player_*.pt from `warpduel transfer`")
+    version_of(path, ckpt)
+    refuse_outdated(path, ckpt, old_player(ckpt))
     if ckpt.get("sport") != sport:
         raise WarpduelError(f"{path}: a {ckpt.get('sport')} player, not {sport}",
                             hint=f"use a checkpoint trained with `warpduel transfer --sport {sport}`")
@@ -161,4 +149,4 @@ def read_player(path: Path, sport: str, obs_dim: int, action_dim: int) -> tuple[
     if policy.cfg.action_dim != action_dim:
         raise WarpduelError(f"{path}: action size {policy.cfg.action_dim}, expected {action_dim}")
     policy.eval()
-    return policy, dict(ckpt.get("meta") or {})
+    return policy, dict(ckpt["meta"])

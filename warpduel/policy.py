@@ -30,6 +30,7 @@ import torch
 from torch import nn
 
 from warpduel.errors import WarpduelError
+from warpduel.formats import FORMAT_VERSION, VERSION_KEY, old_decoder, refuse_outdated, version_of
 from warpduel.learn.checkpoint import atomic_torch_save
 from warpduel.learn.normalizer import RunningNormalizer
 
@@ -49,6 +50,8 @@ def read_decoder(path: str | os.PathLike) -> dict:
         raise WarpduelError(f"{path}: not a warpduel decoder file ({type(e).__name__})") from None
     if not isinstance(payload, dict) or payload.get("format") != DECODER_FORMAT:
         raise WarpduelError(f"{path}: not a warpduel decoder file", hint="use the decoder.pt a pretrain run wrote")
+    version_of(path, payload)
+    refuse_outdated(path, payload, old_decoder(payload))
     return payload
 
 
@@ -191,12 +194,6 @@ class EvalOutput(NamedTuple):
 _LOG_SQRT_2PI = 0.5 * math.log(2.0 * math.pi)
 
 
-def _value_scale_of_older_files(module, state_dict, prefix, *args) -> None:
-    """Policies saved before the critic's output was scaled: the identity (what they computed)."""
-    for name, value in (("value_loc", 0.0), ("value_scale", 1.0)):
-        state_dict.setdefault(prefix + name, torch.tensor(value))
-
-
 class Policy(nn.Module):
     """Task encoder, motor decoder, critic and observation normaliser in one module.
 
@@ -220,7 +217,6 @@ class Policy(nn.Module):
         # size (ppo.value_norm; boxing's returns are in newtons); identity until the first update
         self.register_buffer("value_loc", torch.zeros(()))
         self.register_buffer("value_scale", torch.ones(()))
-        self.register_load_state_dict_pre_hook(_value_scale_of_older_files)
         log_std = torch.full((cfg.action_dim,), math.log(cfg.action_std))
         self.log_std = nn.Parameter(log_std, requires_grad=cfg.learn_std)
 
@@ -323,13 +319,16 @@ class Policy(nn.Module):
         """The ``DECODER_SETTINGS`` a player built on this decoder must share with it (saved in its meta)."""
         return {key: getattr(self.cfg, key) for key in DECODER_SETTINGS}
 
-    def save_decoder(self, path: str | os.PathLike, meta: dict[str, Any] | None = None) -> Path:
+    def save_decoder(self, path: str | os.PathLike, *, sport: str, sim: dict[str, Any],
+                     meta: dict[str, Any] | None = None) -> Path:
         """Write the motor decoder and the body-state normaliser statistics it was trained with.
-        ``meta`` (e.g. sport, iteration) travels along so transfer can check what it loads."""
+        Its sport, the physics ``sim`` it learnt under and the settings its players share travel
+        along, so transfer can check what it loads; ``meta`` adds provenance (e.g. the iteration)."""
         b = self.cfg.body_dim
         payload = {
+            VERSION_KEY: FORMAT_VERSION,
             "format": DECODER_FORMAT,
-            "meta": dict(meta or {}),
+            "meta": {**(meta or {}), "sport": sport, "sim": dict(sim), **self.decoder_settings()},
             "decoder": self.decoder.describe(),
             "state_dict": {k: v.detach().cpu() for k, v in self.decoder.state_dict().items()},
             "body_norm": {

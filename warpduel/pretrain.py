@@ -18,9 +18,8 @@ from typing import Callable
 
 from warpduel.config import SimConfig, check_seed, check_worlds, read_toml, replace_from_mapping, sport_config
 from warpduel.envs.imitation import ImitationConfig, ImitationEnv
-from warpduel.envs.imitation_config import upgrade_saved_reward
 from warpduel.errors import WarpduelError
-from warpduel.learn.config import PPOConfig, upgrade_run_settings
+from warpduel.learn.config import PPOConfig
 from warpduel.learn.rundir import config_to_dict
 from warpduel.learn.warm_start import WarmStartConfig, tracking_warm_start
 from warpduel.motion.inputs import BUILTIN_PREFIX
@@ -68,7 +67,7 @@ def config_from_toml(path: Path, base: PretrainConfig = PretrainConfig()) -> Pre
 
 def apply_overrides(cfg: PretrainConfig, data: dict, where: str) -> PretrainConfig:
     """Nested settings; ``policy`` may still be None (sport default), so it is resolved first."""
-    data = dict(upgrade_saved_reward(upgrade_run_settings(data, cfg.worlds)))  # settings older runs saved
+    data = dict(data)
     policy = data.pop("policy", None)
     cfg = replace_from_mapping(cfg, data, where)
     if policy is not None:
@@ -192,9 +191,8 @@ def pretrain(cfg: PretrainConfig, run_dir: str | Path, *, device: str = "cpu", r
 
         def save_extra() -> None:
             trainer.save(ckpt_dir / f"iter_{trainer.iteration:06d}.pt", config=config_to_dict(cfg))
-            policy.save_decoder(ckpt_dir / "decoder.pt", meta={"sport": cfg.sport, "iteration": trainer.iteration,
-                                                                 "sim": cfg.sim.dynamics(),
-                                                                 **policy.decoder_settings()})
+            policy.save_decoder(ckpt_dir / "decoder.pt", sport=cfg.sport, sim=cfg.sim.dynamics(),
+                                meta={"iteration": trainer.iteration})
 
         metrics = runner.train(trainer, save_extra=save_extra, extra_metrics=add_metrics,
                                on_iteration=on_iteration, time_limit_s=time_limit_s)

@@ -17,6 +17,7 @@ from pathlib import Path
 import torch
 
 from warpduel.errors import WarpduelError
+from warpduel.formats import old_checkpoint, old_decoder, old_player, refuse_outdated, stamped, version_of
 from warpduel.learn.checkpoint import atomic_torch_save
 
 _KEEP_FP32 = ("obs_norm.", "log_std", "value_loc", "value_scale")
@@ -42,6 +43,12 @@ def compact_checkpoint(src: str | Path, dst: str | Path, meta: dict | None = Non
     except Exception as e:
         raise WarpduelError(f"{src}: not a readable checkpoint ({type(e).__name__})") from None
     fmt = payload.get("format") if isinstance(payload, dict) else None
+    if fmt not in (CHECKPOINT_FORMAT, PLAYER_FORMAT, DECODER_FORMAT):
+        raise WarpduelError(f"{src}: neither a player checkpoint, a decoder.pt nor a pretrain checkpoint")
+    # the copy is stamped with this code's format: an older file is converted first, not copied as it is
+    version_of(src, payload)
+    refuse_outdated(src, payload, {CHECKPOINT_FORMAT: old_checkpoint, PLAYER_FORMAT: old_player,
+                                   DECODER_FORMAT: old_decoder}[fmt](payload))
     imitation = None
     if fmt == CHECKPOINT_FORMAT:  # a pretrain checkpoint: its decoder, plus the whole imitation policy
         from warpduel.players import decoder_from_checkpoint
@@ -51,15 +58,13 @@ def compact_checkpoint(src: str | Path, dst: str | Path, meta: dict | None = Non
         imitation = {"config": payload["config"], "iteration": int(payload["iteration"]),
                      "state_dict": _half(payload["state"]["policy"])}
         payload = torch.load(decoder_from_checkpoint(src), map_location="cpu", weights_only=True)
-    elif fmt not in (PLAYER_FORMAT, DECODER_FORMAT):
-        raise WarpduelError(f"{src}: neither a player checkpoint, a decoder.pt nor a pretrain checkpoint")
     out = dict(payload)
     out["state_dict"] = _half(payload["state_dict"])
     if imitation is not None:
         # `warpduel track` plays it (the decoder alone has no task encoder to follow a reference)
         out["imitation_policy"] = imitation
-    out["meta"] = {**payload.get("meta", {}), **(meta or {}), "compacted": "float16 weights"}
-    return atomic_torch_save(out, dst)
+    out["meta"] = {**payload["meta"], **(meta or {}), "compacted": "float16 weights"}
+    return atomic_torch_save(stamped(out), dst)
 
 
 def main(argv: list[str]) -> int:

@@ -47,6 +47,10 @@ def load_imitation_run(source: str | Path):
     except Exception:
         raw = None
     if isinstance(raw, dict) and raw.get("format") == DECODER_FORMAT:
+        from warpduel.formats import old_decoder, refuse_outdated, version_of
+
+        version_of(path, raw)
+        refuse_outdated(path, raw, old_decoder(raw))
         if "imitation_policy" not in raw:
             raise WarpduelError(f"{path}: a motor decoder without its imitation task encoder cannot track",
                                 hint="ship it from the pretrain checkpoint: python3 -m warpduel.ship RUN DST")

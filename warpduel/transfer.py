@@ -17,12 +17,11 @@ from warpduel.envs.competition_config import CompetitionConfig
 from warpduel.errors import WarpduelError
 from warpduel.learn.bout_eval import EvalConfig, load_anchors
 from warpduel.learn.checkpoint import is_compact, read_checkpoint
-from warpduel.learn.config import PPOConfig, upgrade_run_settings
+from warpduel.learn.config import PPOConfig
 from warpduel.learn.pool import PoolConfig
 from warpduel.learn.rundir import KEPT_PLAYERS
 from warpduel.learn.schedule import TransferSchedule
-from warpduel.players import (build_player_policy, check_decoder, check_legacy_settings, decoder_origin, read_decoder,
-                              resolve_decoder, save_player)
+from warpduel.players import build_player_policy, check_decoder, decoder_origin, read_decoder, resolve_decoder, save_player
 
 
 def _official_rules() -> dict[str, CompetitionConfig]:
@@ -61,8 +60,7 @@ class TransferConfig:
     ppo: PPOConfig = field(default_factory=PPOConfig)
     pool: PoolConfig = field(default_factory=PoolConfig)  # past opponents (off by default)
     # bouts every eval.every iterations into the metrics, the best players kept (off by default,
-    # docs/training.md#bouts-inside-training-not-in-the-paper); an older run's config.toml has no
-    # [eval] and reads as off
+    # docs/training.md#bouts-inside-training-not-in-the-paper); a config without [eval] reads as off
     eval: EvalConfig = field(default_factory=EvalConfig)
     # the training env's rules and shaping of every registered sport, each its own section in TOML
     # ([boxing], [fencing], a plugin's [SPORT]; --set fencing.start_distance_range=2.5): only the
@@ -118,7 +116,7 @@ def physics_of_decoder(cfg: TransferConfig, decoder_path: Path, decoder: dict, r
     physics takes the decoder's; one set to other physics (or resumed with them) is refused."""
     from warpduel.config import describe_dynamics_difference, dynamics_of, with_dynamics
 
-    learnt = dynamics_of(decoder.get("meta"))
+    learnt = dynamics_of(decoder["meta"])
     wanted = cfg.sim.dynamics()
     if learnt == wanted:
         return cfg
@@ -134,7 +132,7 @@ def config_from_toml(path: Path, base: TransferConfig = TransferConfig()) -> Tra
 
 
 def apply_overrides(cfg: TransferConfig, data: dict, where: str) -> TransferConfig:
-    return replace_from_mapping(cfg, upgrade_run_settings(data, cfg.worlds), where)  # settings older runs saved
+    return replace_from_mapping(cfg, data, where)
 
 
 @dataclass
@@ -150,26 +148,23 @@ STARTING_DECODER = "decoder_source.pt"
 def starting_decoder(cfg: TransferConfig, run_dir: Path, resume: bool) -> Path:
     """The decoder a run starts from: ``--from``'s; a resumed run's own copy (``STARTING_DECODER``,
     kept at its start), so that a run or a campaign store resumes after its pretrain run is gone."""
-    kept = run_dir / STARTING_DECODER
-    if resume and kept.is_file():
-        return kept
-    try:
+    if not resume:
         return resolve_decoder(cfg.source)
-    except WarpduelError as e:
-        if not resume:
-            raise
-        raise WarpduelError(f"{run_dir} started from {cfg.source}, which is gone ({e.message})",
-                            hint=f"copy a decoder of the same architecture and physics to {kept} "
-                                 "(`warpduel campaign keep-decoder RUN PRETRAIN_RUN`): the weights "
-                                 "come from the run's checkpoint") from None
+    kept = run_dir / STARTING_DECODER
+    if not kept.is_file():
+        from warpduel.formats import CONVERTER
+
+        raise WarpduelError(f"{run_dir}: written by an older warpduel (no {STARTING_DECODER}, the decoder the run "
+                            "started from)", hint=f"convert it: {CONVERTER} {run_dir} --decoder PRETRAIN_RUN (the "
+                                                  "pretrain run, store or decoder.pt it started from)")
+    return kept
 
 
 def keep_starting_decoder(decoder_path: Path, run_dir: Path, resume: bool) -> None:
-    """A copy of the decoder in the run directory (its provenance, and what ``--resume`` reads);
-    a run resumed without one (written before runs kept it) gets its ``--from``'s now."""
-    kept = run_dir / STARTING_DECODER
-    if not resume or not kept.is_file():
-        shutil.copyfile(decoder_path, kept)
+    """A copy of the decoder in the run directory at its start (its provenance, and what
+    ``--resume`` reads)."""
+    if not resume:
+        shutil.copyfile(decoder_path, run_dir / STARTING_DECODER)
 
 
 def transfer(cfg: TransferConfig, run_dir: str | Path, *, device: str = "cpu", resume: bool = False,
@@ -188,8 +183,6 @@ def transfer(cfg: TransferConfig, run_dir: str | Path, *, device: str = "cpu", r
     decoder_path = starting_decoder(cfg, Path(run_dir), resume)
     decoder = read_decoder(decoder_path)
     check_decoder(cfg.sport, decoder_path, decoder)  # before anything is written or simulated
-    if resume and not (Path(run_dir) / STARTING_DECODER).is_file():  # a run from before runs kept theirs
-        check_legacy_settings(decoder_path, decoder, Path(run_dir))
     cfg = physics_of_decoder(cfg, decoder_path, decoder, resume)
     # read and checked before any world is built: a bad anchor fails now, not at the first evaluation
     anchors = load_anchors(cfg.eval, cfg.sport, decoder_path, cfg.sim.dynamics()) if cfg.eval.enabled else None

@@ -430,12 +430,10 @@ class CompetitionEnv:
 
     # ------------------------------------------------------------------ checkpoints
     _STATE = ("_steps", "_game", "_prev_qd", "_obs", "_ep_stats", "_rng_counter", "_clip", "_time", "_base_q",
-              "_base_qd", "_tot_stats", "_tot_terms", "_tot_misc")
-    # state added later: a checkpoint written before it loads with the array at its fresh value
-    _LATER_STATE = ("_prev_close",)
+              "_base_qd", "_tot_stats", "_tot_terms", "_tot_misc", "_prev_close")
 
     def state_dict(self) -> dict[str, Any]:
-        state = arrays_state(self, self._STATE + self._LATER_STATE)
+        state = arrays_state(self, self._STATE)
         state["world"] = self.world.state_dict()
         if self.library is not None:
             state.update(self.library.rng_state())
@@ -443,7 +441,6 @@ class CompetitionEnv:
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         load_arrays(self, self._STATE, state, self.wp_device)
-        load_arrays(self, tuple(n for n in self._LATER_STATE if n[1:] in state), state, self.wp_device)
         self.world.load_state_dict(state["world"])
         if self.library is not None and "library_counter" in state:
             self.library.load_rng_state(state)

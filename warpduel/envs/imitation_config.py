@@ -41,10 +41,9 @@ class ImitationRewardConfig:
     # Per-joint weights of e_pose / e_vel, by joint name; joints not listed weigh 1.
     joint_weights: tuple[tuple[str, float], ...] = AUTHORS_JOINT_WEIGHTS
     # e_pose, e_vel = Σ_j w_j x_j² / joint_error_norm; 0 = the weighted mean Σ_j w_j x_j² / Σ_j w_j
-    # (runs saved before this setting existed, with every weight 1)
     joint_error_norm: float = AUTHORS_JOINT_ERROR_NORM
     # e_ee at each end-effector link's centre of mass (the authors'); off: at the link's origin,
-    # the wrist or ankle joint (runs saved before this setting existed)
+    # the wrist or ankle joint
     ee_at_com: bool = True
 
     def validate(self) -> None:
@@ -62,24 +61,4 @@ class ImitationRewardConfig:
                     and math.isfinite(item[1]) and item[1] >= 0):
                 raise WarpduelError(f"imitation.reward.joint_weights: {item!r} is not a [joint, weight ≥ 0] pair",
                                     hint='e.g. joint_weights = [["lhip", 2.0], ["rhip", 2.0]]')
-
-
-# the [imitation.reward] fields a run saved before joint_error_norm existed
-_SAVED_BEFORE_THE_NORM = {"k_pose", "k_vel", "k_ee", "k_root", "k_com", "root_w_pos", "root_w_rot", "root_w_vel",
-                          "root_w_angvel", "com_w_pos", "com_w_vel", "end_effectors", "joint_weights"}
-
-
-def upgrade_saved_reward(data: dict) -> dict:
-    """A stage mapping whose ``[imitation.reward]`` is a complete table (a run's saved config, a
-    checkpoint's or a shipped decoder's) from before ``joint_error_norm`` keeps the weighted mean,
-    and one from before ``ee_at_com`` the end effectors at the links' origins, that it was trained
-    with: resuming or tracking it must not change its reward."""
-    reward = (data.get("imitation") or {}).get("reward") if isinstance(data.get("imitation"), dict) else None
-    if not isinstance(reward, dict) or not _SAVED_BEFORE_THE_NORM <= set(reward):
-        return data
-    older = {"joint_error_norm": 0.0, "ee_at_com": False}
-    missing = {k: v for k, v in older.items() if k not in reward}
-    if not missing:
-        return data
-    return {**data, "imitation": {**data["imitation"], "reward": {**reward, **missing}}}
 

@@ -2,6 +2,7 @@
 
 A checkpoint is one ``torch.save`` dict::
 
+    format_version  warpduel.formats.FORMAT_VERSION (what the layout below is)
     format      "warpduel.checkpoint/1"
     iteration   int
     config      plain dict (dataclasses.asdict of the run's configs): what the run was
@@ -27,6 +28,7 @@ import numpy as np
 import torch
 
 from warpduel.errors import WarpduelError
+from warpduel.formats import FORMAT_VERSION, VERSION_KEY, old_checkpoint, refuse_outdated, version_of
 
 FORMAT = "warpduel.checkpoint/1"
 
@@ -101,6 +103,7 @@ def save_checkpoint(
 ) -> Path:
     """Atomically write the state of every part plus the global RNG states."""
     payload = {
+        VERSION_KEY: FORMAT_VERSION,
         "format": FORMAT,
         "iteration": int(iteration),
         "config": config or {},
@@ -131,6 +134,8 @@ def read_checkpoint(path: str | os.PathLike, map_location: str | torch.device = 
                                    hint="a truncated copy or another program's file?") from None
     if not isinstance(payload, dict) or payload.get("format") != FORMAT:
         raise UnreadableCheckpoint(f"{path}: not a warpduel checkpoint")
+    version_of(path, payload)
+    refuse_outdated(path, payload, old_checkpoint(payload))
     return payload
 
 

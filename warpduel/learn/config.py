@@ -1,5 +1,4 @@
-"""PPO hyper-parameters (authors' cfg; docs/training.md#ppo) as a frozen dataclass, and the upgrade of
-settings that older runs saved."""
+"""PPO hyper-parameters (authors' cfg; docs/training.md#ppo) as a frozen dataclass."""
 
 from __future__ import annotations
 
@@ -36,7 +35,6 @@ class PPOConfig:
     normalize_advantages: bool = True  # over the whole (all-ranks) batch, not per minibatch
     # The critic fits returns scaled by their running mean and std (PopArt: V stays continuous when
     # the statistics move); boxing's returns are in newtons (docs/training.md#value-normalisation).
-    # Runs saved before this setting existed keep it off.
     value_norm: bool = True
     value_norm_rate: float = 0.1  # weight of each iteration's returns in the running statistics
     adam_eps: float = 1e-5
@@ -87,49 +85,10 @@ class PPOConfig:
         return dataclasses.asdict(self)
 
     @staticmethod
-    def from_dict(d: dict[str, Any], worlds: int | None = None) -> PPOConfig:
-        d = upgrade_ppo_settings(d, worlds)
+    def from_dict(d: dict[str, Any]) -> PPOConfig:
         names = {f.name for f in dataclasses.fields(PPOConfig)}
         unknown = set(d) - names
         if unknown:
             raise WarpduelError(f"ppo config: unknown keys {sorted(unknown)}")
         return PPOConfig(**d)
 
-
-# [ppo] fields every run has saved since the first: a table with all of them is a saved run's
-_SAVED_BY_EVERY_RUN = {"gamma", "lam", "clip", "lr", "epochs", "minibatch_size", "value_coef", "entropy_coef",
-                       "normalize_advantages"}
-
-
-def upgrade_ppo_settings(ppo: dict[str, Any], worlds: int | None) -> dict[str, Any]:
-    """``[ppo]`` settings as older runs saved them. A saved run's table (all the fields every run
-    saves) without ``value_norm`` keeps the raw critic it was trained with. Tables written before the
-    rollout length per world was the knob (run configs and checkpoints of older runs, older TOML
-    files): ``samples_per_iter`` becomes
-    ``steps_per_env`` = samples_per_iter // worlds (what those runs collected per world on one
-    process; a DD-PPO run of W ranks had collected W times fewer, and resumes with its per-rank
-    worlds' rollout W times longer — every run of that time was single-process), and the never-read
-    ``horizon`` is dropped (the env's ``imitation.horizon`` is the episode limit). Anything else is
-    left for the usual unknown-key check."""
-    if "value_norm" not in ppo and "value_norm_rate" not in ppo and _SAVED_BY_EVERY_RUN <= set(ppo):
-        ppo = {**ppo, "value_norm": False}
-    if "samples_per_iter" not in ppo and "horizon" not in ppo:
-        return ppo
-    out = {k: v for k, v in ppo.items() if k not in ("samples_per_iter", "horizon")}
-    if "samples_per_iter" in ppo and "steps_per_env" not in ppo:
-        if worlds is None:
-            raise WarpduelError("ppo.samples_per_iter needs the number of worlds to convert",
-                                hint="set ppo.steps_per_env (control steps per world per iteration) instead")
-        samples = ppo["samples_per_iter"]
-        if not isinstance(samples, int) or isinstance(samples, bool) or samples < 1:
-            raise WarpduelError(f"ppo.samples_per_iter must be a positive whole number, got {samples!r}")
-        out["steps_per_env"] = max(1, samples // max(int(worlds), 1))
-    return out
-
-
-def upgrade_run_settings(data: dict[str, Any], worlds: int) -> dict[str, Any]:
-    """A stage config mapping (pretrain / transfer TOML) with its ``[ppo]`` table upgraded; the
-    number of worlds is the mapping's own, else ``worlds`` (the config it is applied to)."""
-    if not isinstance(data.get("ppo"), dict):
-        return data
-    return {**data, "ppo": upgrade_ppo_settings(data["ppo"], data.get("worlds", worlds))}

@@ -235,12 +235,8 @@ class OpponentPool:
         self.players = [[self._network(p, {k: v.to(d) for k, v in s.items()}) for s in pool]
                         for p, pool in enumerate(state["snapshots"])]
         self.omega = [o.to(d).clone() for o in state["omega"]]
-        self.scores = [s.to(d).clone() for s in state["scores"]] if "scores" in state else \
-            [torch.zeros(len(pool), 2, device=d) for pool in self.players]  # checkpoints from before the scores
+        self.scores = [s.to(d).clone() for s in state["scores"]]
         self.obs = [o.to(d).clone() for o in state["obs"]]
-        self.gate = state["gate"].to(d).clone() if "gate" in state else torch.zeros(2, 2, device=d)  # (older checkpoints)
-        if "choice" in state:
-            self.choice = [c.to(d).clone() for c in state["choice"]]
-            self.generator.set_state(state["generator"].cpu())
-        else:  # runs from before per-world draws: one snapshot ("active") played all of a side's worlds
-            self.choice = [torch.full((self.k,), int(a), dtype=torch.long, device=d) for a in state["active"]]
+        self.gate = state["gate"].to(d).clone()
+        self.choice = [c.to(d).clone() for c in state["choice"]]
+        self.generator.set_state(state["generator"].cpu())

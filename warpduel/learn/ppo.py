@@ -405,12 +405,11 @@ class PPO:
                     device = st["exp_avg"].device if self.graphed else "cpu"
                     st["step"] = st["step"].detach().to(device=device, dtype=torch.float32)
         # (a compact campaign checkpoint, warpduel.campaign, has no "optimizer": fresh Adam moments)
-        # (full checkpoints from before 2026-12-16 have no "lr": their optimiser's groups hold it)
-        lr = float(state["lr"] if "lr" in state else state["optimizer"]["param_groups"][0]["lr"])
-        self._warmup_left = int(state.get("moment_warmup_left", 0)) if "optimizer" in state \
+        lr = float(state["lr"])
+        self._warmup_left = int(state["moment_warmup_left"]) if "optimizer" in state \
             else self.cfg.moment_warmup_steps  # fresh moments: re-estimate them before learning
         self._warm_lr = lr
         self._set_lr(0.0 if self._warmup_left > 0 else lr)
         self._graph.invalidate()  # the captured step read the optimiser state just replaced
         self.generator.set_state(state["generator"].cpu())
-        self._phase, self._phase_lr = state.get("phase"), dict(state.get("phase_lr", {}))  # older files: none
+        self._phase, self._phase_lr = state["phase"], dict(state["phase_lr"])

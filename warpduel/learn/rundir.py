@@ -1,6 +1,6 @@
 """A training run's directory: resolved config, per-iteration metrics, TensorBoard events.
 
-    RUN_DIR/config.toml        the resolved configuration (every number the run used)
+    RUN_DIR/config.toml        the resolved configuration (every number the run used; format_version first)
     RUN_DIR/metrics.jsonl      one JSON object per iteration
     RUN_DIR/tb/                TensorBoard events (same scalars as metrics.jsonl)
     RUN_DIR/checkpoints/       written by warpduel.learn.checkpoint
@@ -19,6 +19,7 @@ from typing import Any
 import tomli_w
 
 from warpduel.errors import WarpduelError
+from warpduel.formats import stamped
 
 # checkpoints/KEPT_PLAYERS/ITERATION/player_SEAT.pt: past players a transfer keeps (keep_players_every)
 KEPT_PLAYERS = "players"
@@ -120,7 +121,7 @@ class RunDir:
 
         target = self.path / "config.toml"
         with atomic_output(target) as tmp:
-            Path(tmp).write_text(tomli_w.dumps(config_to_dict(cfg)))
+            Path(tmp).write_text(tomli_w.dumps(stamped(config_to_dict(cfg))))
         return target
 
     def log(self, iteration: int, metrics: dict[str, float]) -> None:
