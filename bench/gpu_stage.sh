@@ -10,6 +10,7 @@
 #   bash bench/gpu_stage.sh boxing-fl-ab      that arm against a branch of it with positive-sum touches (WR=0.5), side by side
 #   bash bench/gpu_stage.sh boxing-lowlr-ab   that arm beside a branch from its best players at a constant small rate (LR=2e-5)
 #   bash bench/gpu_stage.sh boxing-lowlr-blue two branches from its best players at that rate: both seats learn, and blue alone (red frozen)
+#   bash bench/gpu_stage.sh boxing-br         alternating best responses: blue's branch resumed beside red learning against blue's best
 # The *-pair stages train boxing and fencing as two processes at once: a run of 4096 worlds leaves
 # the GPU partly idle between kernel launches, so two runs share it well (samples/s of each run is
 # then lower than alone; `solo-ratio` measures one run alone against `bench` in the same call).
@@ -177,6 +178,16 @@ case ${1:-} in
     train transfer boxing tr240_boxing_lowlr "${TR_MIN:-8}" "${common[@]}" > "$OUT/tc.txt" &
     train transfer boxing tr240_boxing_blue "${TR_MIN:-8}" "${common[@]}" --set schedule.frozen_seat=red > "$OUT/td.txt" &
     wait; cat "$OUT/tc.txt" "$OUT/td.txt"; rm -f "$OUT/tc.txt" "$OUT/td.txt" ;;
+  boxing-br)  # alternating best responses from the blue branch (campaign/gpu/tr240_boxing_blue: blue alone against
+    # the frozen shipped red, constant 2e-5; its best, 160, shipped in session 30): D resumed as it is, beside E,
+    # red alone against D's best blue frozen (a fresh branch from D's checkpoints/best/, same rate and evaluation)
+    export KEYS=red/reward_mean,blue/reward_mean,eval/score
+    d=tr240_boxing_blue; best=campaign/gpu/$d/checkpoints/best
+    [ -f "$best/player_blue.pt" ] || { echo "boxing-br resumes campaign/gpu/$d: carry that store"; exit 2; }
+    train transfer boxing $d "${TR_MIN:-8}" > "$OUT/td.txt" &
+    train transfer boxing tr240_boxing_red "${TR_MIN:-8}" --from "campaign/gpu/$d/decoder_source.pt" --config "campaign/gpu/$d/config.toml" \
+      --init-players "$best/player_red.pt" --init-players "$best/player_blue.pt" --set schedule.frozen_seat=blue > "$OUT/te.txt" &
+    wait; cat "$OUT/td.txt" "$OUT/te.txt"; rm -f "$OUT/td.txt" "$OUT/te.txt" ;;
   transfer-one)  # one sport alone (SPORT, default boxing): a run alone gets ~2.4x the samples/s it gets in a pair
     sp=${SPORT:-boxing}; KEYS=red/reward_mean,blue/reward_mean train transfer "$sp" "tr_$sp" "${TR_MIN:-8}" \
       --from "$(src pre_$sp)" --config $TR --pool-size 4 ;;
