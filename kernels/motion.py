@@ -23,7 +23,7 @@ NLERP_DOT = 0.9995  # above this cos(angle) slerp's sin(theta) division is ill-c
 @wp.func
 def quat_slerp_short(q0: wp.quat, q1: wp.quat, t: float) -> wp.quat:
     """Shortest-path slerp (nlerp when the two are nearly equal); the numpy twin is
-    warpduel.motion.retarget.quat_slerp."""
+    warpduel.motion.quat.quat_slerp."""
     d = wp.dot(q0, q1)
     b = q1
     if d < 0.0:

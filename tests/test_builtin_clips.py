@@ -20,8 +20,8 @@ from warpduel.errors import WarpduelError
 from warpduel.motion import builtin, clip_solver, leg_ik
 from warpduel.motion.keyframes import pchip, sequence
 from warpduel.motion.mirror import mirror_clip, with_mirrors
-from warpduel.motion.quat import quat_conj, quat_from_matrix, quat_mul, quat_rotate, quat_to_matrix
-from warpduel.motion.retarget import foot_heights, quat_to_rotvec
+from warpduel.motion.quat import quat_conj, quat_from_matrix, quat_mul, quat_rotate, quat_to_matrix, quat_to_rotvec
+from warpduel.motion.retarget import foot_heights
 from warpduel.motion.rig import forward_kinematics, load_rig
 
 SPORTS = ("boxing", "fencing")

@@ -21,8 +21,8 @@ from warpduel.errors import WarpduelError
 from warpduel.motion.clip import Clip
 from warpduel.motion.library import MotionLibrary
 from warpduel.motion.mirror import mirror_clip
-from warpduel.motion.quat import quat_conj, quat_from_axis_angle, quat_mul, quat_rotate
-from warpduel.motion.retarget import quat_slerp, read_mocap, retarget
+from warpduel.motion.quat import quat_conj, quat_from_axis_angle, quat_mul, quat_rotate, quat_slerp
+from warpduel.motion.retarget import read_mocap, retarget
 from warpduel.motion.rig import forward_kinematics, load_rig
 
 from tests.conftest import MOCAP, need_mocap

@@ -18,8 +18,8 @@ from warpduel.errors import MotionError
 from warpduel.motion.clip import Clip, load_clips, save_clips
 from warpduel.motion.config import MotionConfig
 from warpduel.motion.euler import euler_xyz_continuous
-from warpduel.motion.quat import quat_conj, quat_from_euler, quat_mul, quat_rotate
-from warpduel.motion.retarget import foot_heights, quat_to_rotvec, read_mocap, retarget
+from warpduel.motion.quat import quat_conj, quat_from_euler, quat_mul, quat_rotate, quat_to_rotvec
+from warpduel.motion.retarget import foot_heights, read_mocap, retarget
 from warpduel.motion.rig import forward_kinematics, load_rig
 
 from tests.conftest import MOCAP as SHARED_MOCAP, need_mocap

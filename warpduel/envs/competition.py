@@ -48,6 +48,10 @@ target shapes, each treated as its core segment (capsule axis; a sphere's centre
 radius, clamped at 0 (boxes, which the shipped characters do not tag, would be centre points
 with their smallest half extent as radius).
 
+(Why ~450 lines in one module: one class whose device buffers every kernel of a step reads and
+writes — geometry, judge inputs, stats, restarts, checkpoint state; each sport's rules and judge are
+in their own modules, the kernels in kernels/.)
+
 (Why ~450 lines in one module: a fifth of it is this docstring, the step protocol and the
 observation layout written down where they are built; the sports' own parts are envs/<sport>.py.)
 """

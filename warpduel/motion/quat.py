@@ -116,3 +116,58 @@ def quat_from_matrix(m: np.ndarray) -> np.ndarray:
         q[sel] = cand_q[sel][..., [1, 2, 3, 0]]
     q = np.where(q[..., 3:] < 0.0, -q, q)
     return q / np.linalg.norm(q, axis=-1, keepdims=True)
+
+
+def quat_slerp(q0: np.ndarray, q1: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Shortest-path slerp, nlerp when nearly equal (the same formula as kernels/motion.py)."""
+    q0, q1 = np.asarray(q0, dtype=np.float64), np.asarray(q1, dtype=np.float64)
+    t = np.asarray(t, dtype=np.float64)[..., None]
+    d = np.sum(q0 * q1, axis=-1, keepdims=True)
+    q1 = np.where(d < 0.0, -q1, q1)
+    d = np.abs(d)
+    theta = np.arccos(np.clip(d, -1.0, 1.0))
+    s = np.sin(theta)
+    near = d > 0.9995
+    safe_s = np.where(near, 1.0, s)
+    w0 = np.where(near, 1.0 - t, np.sin((1.0 - t) * theta) / safe_s)
+    w1 = np.where(near, t, np.sin(t * theta) / safe_s)
+    q = w0 * q0 + w1 * q1
+    return q / np.linalg.norm(q, axis=-1, keepdims=True)
+
+
+def quat_to_rotvec(q: np.ndarray) -> np.ndarray:
+    """Axis * angle (..., 3) of unit quaternions, angle in [0, pi]."""
+    q = np.where(q[..., 3:] < 0.0, -q, q)
+    v = q[..., :3]
+    s = np.linalg.norm(v, axis=-1, keepdims=True)
+    angle = 2.0 * np.arctan2(s, q[..., 3:])
+    scale = np.where(s > 1e-12, angle / np.where(s > 1e-12, s, 1.0), 2.0)
+    return v * scale
+
+
+def shortest_arc(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The smallest rotation taking direction ``a`` to direction ``b``."""
+    a = a / np.linalg.norm(a)
+    b = b / np.linalg.norm(b)
+    axis = np.cross(a, b)
+    s, c = np.linalg.norm(axis), float(np.dot(a, b))
+    if s < 1e-9:
+        if c > 0:
+            return np.array([0.0, 0.0, 0.0, 1.0])
+        perp = np.cross(a, [1.0, 0.0, 0.0] if abs(a[0]) < 0.9 else [0.0, 1.0, 0.0])
+        return quat_from_axis_angle(perp, np.pi)
+    return quat_from_axis_angle(axis, np.arctan2(s, c))
+
+
+def heading_turn(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The rotation about Z taking the ground projection of ``a`` onto that of ``b``."""
+    ang = np.arctan2(b[1], b[0]) - np.arctan2(a[1], a[0])
+    return quat_from_axis_angle("Z", ang)
+
+
+def make_continuous(q: np.ndarray) -> np.ndarray:
+    """Flip quaternion signs along axis 0 so consecutive ones are in the same hemisphere."""
+    q = np.array(q)
+    for f in range(1, len(q)):
+        q[f] = np.where(np.sum(q[f] * q[f - 1], axis=-1, keepdims=True) < 0.0, -q[f], q[f])
+    return q
