@@ -65,6 +65,9 @@ class SportMotion:
     layers: Callable  # frame times (F,) -> (F, channels) offsets added after interpolation
     seed: int
     clips: tuple[tuple[str, float], ...]  # (clip name, seconds to program)
+    # the skill a bout starts in (the guard, en garde): its segments are the start-pose table
+    # (warpduel/motion/start_poses.py); "" = any frame of the clips
+    start_skill: str = ""
 
 
 def expand(values: dict) -> dict[str, float]:

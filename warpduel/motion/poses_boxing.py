@@ -158,4 +158,5 @@ MOTION = SportMotion(
     stance=BOX_GUARD, program=_program, layers=_layers, seed=11,
     clips=(("boxing_rounds_a", 17.0), ("boxing_rounds_b", 17.0), ("boxing_rounds_c", 17.0),
            ("boxing_rounds_d", 17.0)),
+    start_skill="guard",
 )

@@ -155,4 +155,5 @@ MOTION = SportMotion(
     stance=EN_GARDE, program=_program, layers=_layers, seed=21,
     clips=(("fencing_bout_a", 17.0), ("fencing_bout_b", 17.0), ("fencing_bout_c", 17.0),
            ("fencing_bout_d", 17.0)),
+    start_skill="en_garde",
 )
