@@ -178,15 +178,19 @@ case ${1:-} in
     train transfer boxing tr240_boxing_lowlr "${TR_MIN:-8}" "${common[@]}" > "$OUT/tc.txt" &
     train transfer boxing tr240_boxing_blue "${TR_MIN:-8}" "${common[@]}" --set schedule.frozen_seat=red > "$OUT/td.txt" &
     wait; cat "$OUT/tc.txt" "$OUT/td.txt"; rm -f "$OUT/tc.txt" "$OUT/td.txt" ;;
-  boxing-br)  # alternating best responses from the blue branch (campaign/gpu/tr240_boxing_blue: blue alone against
-    # the frozen shipped red, constant 2e-5; its best, 160, shipped in session 30): D resumed as it is, beside E,
-    # red alone against D's best blue frozen (a fresh branch from D's checkpoints/best/, same rate and evaluation)
+  boxing-br)  # alternating best responses from the blue branch (blue alone against the frozen red, constant 2e-5;
+    # 174 iterations on an H100, then on a CPU at the GPU's batch: campaign/cpu/tr240_boxing_blue, whose best
+    # blue, 180, shipped in session 30): D resumed at the GPU's shape, beside E, red alone against D's best blue
+    # frozen (a fresh branch from D's checkpoints/best/, same rate and evaluation)
     export KEYS=red/reward_mean,blue/reward_mean,eval/score
-    d=tr240_boxing_blue; best=campaign/gpu/$d/checkpoints/best
-    [ -f "$best/player_blue.pt" ] || { echo "boxing-br resumes campaign/gpu/$d: carry that store"; exit 2; }
-    train transfer boxing $d "${TR_MIN:-8}" > "$OUT/td.txt" &
-    train transfer boxing tr240_boxing_red "${TR_MIN:-8}" --from "campaign/gpu/$d/decoder_source.pt" --config "campaign/gpu/$d/config.toml" \
-      --init-players "$best/player_red.pt" --init-players "$best/player_blue.pt" --set schedule.frozen_seat=blue > "$OUT/te.txt" &
+    d=tr240_boxing_blue; store=campaign/cpu/$d; best=$store/checkpoints/best
+    [ -f "$best/player_blue.pt" ] || { echo "boxing-br resumes $store: carry that store"; exit 2; }
+    [ -f "$R/$d/config.toml" ] || cp -r "$store" "$R/$d"
+    # the CPU store's shape back to the GPU's (a compact store resumes at other worlds)
+    shape=${SHAPE:-"--worlds 4096 --set ppo.steps_per_env=24 --set sim.cpu_threads=0 --set eval.bouts=64 --set eval.every=40"}
+    RESUME_EXTRA="${RESUME_EXTRA:-$shape}" train transfer boxing $d "${TR_MIN:-8}" > "$OUT/td.txt" &
+    train transfer boxing tr240_boxing_red "${TR_MIN:-8}" --from "$store/decoder_source.pt" --config "$store/config.toml" \
+      --init-players "$best/player_red.pt" --init-players "$best/player_blue.pt" --set schedule.frozen_seat=blue $shape > "$OUT/te.txt" &
     wait; cat "$OUT/td.txt" "$OUT/te.txt"; rm -f "$OUT/td.txt" "$OUT/te.txt" ;;
   transfer-one)  # one sport alone (SPORT, default boxing): a run alone gets ~2.4x the samples/s it gets in a pair
     sp=${SPORT:-boxing}; KEYS=red/reward_mean,blue/reward_mean train transfer "$sp" "tr_$sp" "${TR_MIN:-8}" \
