@@ -30,7 +30,8 @@ def written(request, tmp_path_factory):
     red, blue = load_player("random", sport, "red"), load_player("random", sport, "blue")
     rec = bout_recording(run_bouts(sport, [red, blue], [(0, 1)], duration=1.0, record=True, seed=3))
     if not any(e.get("kind") == "touch" for e in rec.events):  # random players rarely land one in 1 s
-        rec.events.append({"kind": "touch", "time": 0.5, "frame": 15, "player": "red", "force": 123.0})
+        frame = rec.body_q.shape[0] // 2  # inside the recording, which ends early if a player falls
+        rec.events.append({"kind": "touch", "time": frame / rec.fps, "frame": frame, "player": "red", "force": 123.0})
     return rec, write_bout_viser(rec, tmp_path_factory.mktemp(sport) / "bout.viser")
 
 

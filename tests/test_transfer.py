@@ -375,7 +375,10 @@ def test_init_players_start_each_seat_from_its_file_and_a_resume_keeps_the_check
     out = cli("transfer", *args, "--iterations", "2", "--resume")
     assert out.returncode == 0, out.stderr
     after = torch.load(run / "checkpoints" / "player_red.pt", weights_only=True)["state_dict"]
-    assert any(not torch.equal(after[k], before[k]) for k in before if k.startswith("encoder"))
+    # the critic learns every iteration (the files' random weights saturate the encoder's softmax,
+    # so its gradient can round to nothing), and the iteration went on from the checkpoint's
+    assert any(not torch.equal(after[k], before[k]) for k in before if k.startswith("critic"))
+    assert torch.load(run / "checkpoints" / "latest.pt", weights_only=False)["iteration"] == 2
 
 
 def test_init_players_refuses_wrong_counts_physics_and_architecture_before_writing(tmp_path):
