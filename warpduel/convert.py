@@ -202,18 +202,13 @@ def convert_file(path: Path, *, check: bool, worlds: int | None = None, sport: s
         if changes and not check:
             _write_toml(path, new)
         return changes
+    from warpduel.formats import read_weights_file
     from warpduel.learn.checkpoint import FORMAT as CHECKPOINT_FORMAT, atomic_torch_save
     from warpduel.players import PLAYER_FORMAT
-    from warpduel.policy import DECODER_FORMAT
 
-    try:
-        payload = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as e:
-        raise WarpduelError(f"{path}: not a readable checkpoint ({type(e).__name__})") from None
-    kind = payload.get("format") if isinstance(payload, dict) else None
-    if kind not in (CHECKPOINT_FORMAT, PLAYER_FORMAT, DECODER_FORMAT):
+    payload, kind = read_weights_file(path)
+    if kind is None:
         return []
-    version_of(path, payload)
     if kind == CHECKPOINT_FORMAT:
         new, changes = convert_checkpoint(payload, worlds)
     elif kind == PLAYER_FORMAT:

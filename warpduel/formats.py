@@ -138,3 +138,23 @@ def old_decoder(payload: dict) -> str | None:
     if isinstance(shipped, dict):
         return old_config(shipped.get("config") or {}) or old_policy_state(shipped.get("state_dict") or {})
     return None
+
+
+def read_weights_file(path: Any) -> tuple[dict, str | None]:
+    """A checkpoint, player or decoder file's payload and its ``format`` (None: not one of
+    warpduel's), checked against this code's version; a one-line error for an unreadable file."""
+    import torch
+
+    from warpduel.learn.checkpoint import FORMAT as CHECKPOINT_FORMAT
+    from warpduel.players import PLAYER_FORMAT
+    from warpduel.policy import DECODER_FORMAT
+
+    try:
+        payload = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as e:
+        raise WarpduelError(f"{path}: not a readable checkpoint ({type(e).__name__})") from None
+    kind = payload.get("format") if isinstance(payload, dict) else None
+    if kind not in (CHECKPOINT_FORMAT, PLAYER_FORMAT, DECODER_FORMAT):
+        return payload, None
+    version_of(path, payload)
+    return payload, kind

@@ -18,7 +18,7 @@ from pathlib import Path
 import torch
 
 from warpduel.errors import WarpduelError
-from warpduel.formats import old_checkpoint, old_decoder, old_player, refuse_outdated, stamped, version_of
+from warpduel.formats import old_checkpoint, old_decoder, old_player, refuse_outdated, stamped
 from warpduel.learn.checkpoint import atomic_torch_save
 
 _KEEP_FP32 = ("obs_norm.", "log_std", "value_loc", "value_scale")
@@ -47,23 +47,18 @@ def played_as_shipped(policies: list):
 def compact_checkpoint(src: str | Path, dst: str | Path, meta: dict | None = None) -> Path:
     """Write the float16 copy of a player or decoder checkpoint ``src`` to ``dst``; ``meta`` is
     merged into the file's provenance (``meta`` key)."""
+    from warpduel.formats import read_weights_file
+    from warpduel.learn.checkpoint import FORMAT as CHECKPOINT_FORMAT
     from warpduel.players import PLAYER_FORMAT
     from warpduel.policy import DECODER_FORMAT
-
-    from warpduel.learn.checkpoint import FORMAT as CHECKPOINT_FORMAT
 
     src = Path(src)
     if src.is_dir():
         src = src / "checkpoints" / "latest.pt"
-    try:
-        payload = torch.load(src, map_location="cpu", weights_only=True)
-    except Exception as e:
-        raise WarpduelError(f"{src}: not a readable checkpoint ({type(e).__name__})") from None
-    fmt = payload.get("format") if isinstance(payload, dict) else None
-    if fmt not in (CHECKPOINT_FORMAT, PLAYER_FORMAT, DECODER_FORMAT):
+    payload, fmt = read_weights_file(src)
+    if fmt is None:
         raise WarpduelError(f"{src}: neither a player checkpoint, a decoder.pt nor a pretrain checkpoint")
     # the copy is stamped with this code's format: an older file is converted first, not copied as it is
-    version_of(src, payload)
     refuse_outdated(src, payload, {CHECKPOINT_FORMAT: old_checkpoint, PLAYER_FORMAT: old_player,
                                    DECODER_FORMAT: old_decoder}[fmt](payload))
     imitation = None
