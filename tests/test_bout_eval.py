@@ -147,6 +147,7 @@ def test_an_evaluation_plays_the_weights_a_shipped_file_would_hold(tmp_path, mon
         assert all(torch.equal(p.state_dict()[k], v) for k, v in state.items())
     plain, _ = _evaluator(tmp_path / "plain", dataclasses.replace(EVAL, as_shipped=False))
     assert plain.score_settings()["as_shipped"] is False and ev.score_settings()["as_shipped"] is True
+    assert ev.score_settings()["start_skill"] == "guard"  # a best taken from other starts is another number
 
 
 def test_a_shared_fencer_is_scored_by_its_touches(tmp_path):

@@ -49,7 +49,7 @@ BEST_JSON = "best.json"
 PAIRING_STATS = ("decisive_share", "red_wins", "blue_wins", "draw_share", "fall_share", "out_share",
                  "damage_share", "touches_per_bout", "mean_closest_m", "met_share")
 # what a best score depends on: another setting makes it another number
-SCORE_SETTINGS = ("bouts", "duration_s", "seed", "as_shipped")
+SCORE_SETTINGS = ("bouts", "duration_s", "seed", "as_shipped", "start_skill")
 
 
 @dataclass(frozen=True)
@@ -219,8 +219,12 @@ class BoutEvaluator:
             self.best = None  # scored under other settings: not comparable, the next evaluation replaces it
 
     def score_settings(self) -> dict:
+        from warpduel import sports
+        from warpduel.motion.builtin import MOTIONS
+
+        motion = MOTIONS.get(sports.get(self.sport).clips)  # bouts start in its start skill (docs/rules.md#start)
         return {"bouts": self.cfg.bouts, "duration_s": self.duration, "seed": self.cfg.seed,
-                "as_shipped": self.cfg.as_shipped}
+                "as_shipped": self.cfg.as_shipped, "start_skill": motion.start_skill if motion else ""}
 
     def __call__(self, iteration: int, metrics: dict) -> None:
         if iteration % self.cfg.every:
