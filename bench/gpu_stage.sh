@@ -11,6 +11,7 @@
 #   bash bench/gpu_stage.sh boxing-lowlr-ab   that arm beside a branch from its best players at a constant small rate (LR=2e-5)
 #   bash bench/gpu_stage.sh boxing-lowlr-blue two branches from its best players at that rate: both seats learn, and blue alone (red frozen)
 #   bash bench/gpu_stage.sh boxing-br         alternating best responses: blue's branch resumed beside red learning against blue's best
+#   bash bench/gpu_stage.sh fencing-br        the fencers' best responses: blue alone against the shipped red, and red alone against blue
 # The *-pair stages train boxing and fencing as two processes at once: a run of 4096 worlds leaves
 # the GPU partly idle between kernel launches, so two runs share it well (samples/s of each run is
 # then lower than alone; `solo-ratio` measures one run alone against `bench` in the same call).
@@ -192,6 +193,20 @@ case ${1:-} in
     train transfer boxing tr240_boxing_red "${TR_MIN:-8}" --from "$store/decoder_source.pt" --config "$store/config.toml" \
       --init-players "$best/player_red.pt" --init-players "$best/player_blue.pt" --set schedule.frozen_seat=blue $shape > "$OUT/te.txt" &
     wait; cat "$OUT/td.txt" "$OUT/te.txt"; rm -f "$OUT/td.txt" "$OUT/te.txt" ;;
+  fencing-br)  # the boxers' best response for the fencers (boxing-lowlr-blue's D): from the shipped fencers (their
+    # decoder: campaign/cpu/tr_fencing/decoder_source.pt), at a constant 2e-5 and the GPU's batch, side by side:
+    # FB blue alone against the frozen shipped red, FR red alone against the frozen shipped blue. Kept by eval/score
+    # (the share decided by a touch less falls and exits), 64 bouts a pairing from 4 m
+    export KEYS=red/reward_mean,blue/reward_mean,eval/score
+    store=campaign/cpu/tr_fencing
+    [ -f "$store/decoder_source.pt" ] || { echo "fencing-br starts from $store: carry that store"; exit 2; }
+    common=(--from "$store/decoder_source.pt" --config "$store/config.toml" --init-players assets/policies/fencing_red.pt
+      --init-players assets/policies/fencing_blue.pt --set ppo.adaptive_lr=false --set "ppo.lr=${LR:-2e-5}"
+      --set ppo.minibatch_size=8192 --set ppo.epochs=5 --set ppo.steps_per_env=24 --set sim.cpu_threads=0
+      --set "eval.every=${EVAL_EVERY:-40}" --set "eval.bouts=${EVAL_BOUTS:-64}" --worlds "${WORLDS:-4096}")
+    train transfer fencing tr240_fencing_blue "${TR_MIN:-8}" "${common[@]}" --set schedule.frozen_seat=red > "$OUT/tfb.txt" &
+    train transfer fencing tr240_fencing_red "${TR_MIN:-8}" "${common[@]}" --set schedule.frozen_seat=blue > "$OUT/tfr.txt" &
+    wait; cat "$OUT/tfb.txt" "$OUT/tfr.txt"; rm -f "$OUT/tfb.txt" "$OUT/tfr.txt" ;;
   transfer-one)  # one sport alone (SPORT, default boxing): a run alone gets ~2.4x the samples/s it gets in a pair
     sp=${SPORT:-boxing}; KEYS=red/reward_mean,blue/reward_mean train transfer "$sp" "tr_$sp" "${TR_MIN:-8}" \
       --from "$(src pre_$sp)" --config $TR --pool-size 4 ;;
