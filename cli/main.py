@@ -308,7 +308,13 @@ def run() -> None:
         from warpduel.atomic import DISK_FULL
 
         if e.errno not in DISK_FULL:
-            raise
+            if e.filename is None:
+                raise
+            # a file the command had checked went away or became unreadable while it ran (moved,
+            # deleted, permissions changed): one line naming it, not a traceback
+            print(f"warpduel error: {os.strerror(e.errno).lower() if e.errno else e.strerror} ({e.filename})",
+                  file=sys.stderr)
+            sys.exit(2)
         # the results went to a full disk through stdout (e.g. --json > FILE): one line, and no
         # second traceback when Python flushes stdout at exit
         print(f"warpduel error: writing the output: {os.strerror(e.errno).lower()}", file=sys.stderr)

@@ -94,6 +94,24 @@ def test_cli_errors_are_one_line(tmp_path, transfer_cli):
     assert "Traceback" not in res.stderr and not (tmp_path / "r").exists()
 
 
+def test_a_source_that_goes_away_while_the_run_starts_is_one_line(tmp_path, transfer_cli, monkeypatch):
+    """The decoder is checked first and copied into the run once the worlds are built; a file moved
+    away in between (another shell's mv) is one line naming it, not a traceback."""
+    import warpduel.transfer as transfer_module
+
+    path, _ = _decoder(tmp_path, "boxing")
+    keep = transfer_module.keep_starting_decoder
+
+    def moved_away_first(decoder_path, run_dir, resume):
+        path.rename(tmp_path / "elsewhere.pt")
+        return keep(decoder_path, run_dir, resume)
+
+    monkeypatch.setattr(transfer_module, "keep_starting_decoder", moved_away_first)
+    res = transfer_cli("--from", str(path), "--run-dir", str(tmp_path / "r"), "--worlds", "2", *TINY)
+    lines = [line for line in res.stderr.splitlines() if line.strip()]
+    assert res.returncode == 2 and lines == [f"warpduel error: no such file or directory ({path})"], lines[-5:]
+
+
 def test_sport_rules_come_from_the_sport_section(tmp_path):
     toml = tmp_path / "tr.toml"
     toml.write_text("[fencing]\nstart_distance_range = 2.5\nmatch_scale = 10\n[boxing]\nw_close = 0.5\n")
