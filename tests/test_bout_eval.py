@@ -14,6 +14,7 @@ from warpduel.errors import WarpduelError
 from warpduel.learn import bout_eval
 from warpduel.learn.bout_eval import BoutEvaluator, EvalConfig, load_anchors
 from warpduel.learn.config import PPOConfig
+from warpduel.learn.schedule import TransferSchedule
 from warpduel.transfer import TransferConfig, transfer
 
 PPO_TINY = PPOConfig(steps_per_env=8, minibatch_size=16, epochs=1, lr=1e-3)
@@ -160,6 +161,24 @@ def test_a_shared_fencer_is_scored_by_its_touches(tmp_path):
     own = {k.split("/")[-1]: v for k, v in m.items() if k.startswith("eval/shared_vs_shared/")}
     assert m["eval/score"] == pytest.approx(own["decisive_share"] - own["fall_share"] - own["out_share"])
     assert m["eval/elo/random"] == pytest.approx(1500.0) and "eval/elo/shared" in m
+
+
+def test_a_best_response_is_scored_by_its_own_wins(tmp_path):
+    """With one seat frozen the learner's wins less its losses is the score (a fencer that is
+    touched without a counter-touch makes the bout decided, and the pair's score would keep it),
+    recorded as another score than the pair's."""
+    stats = {"red_wins": 0.75, "blue_wins": 0.125, "decisive_share": 0.875, "fall_share": 0.0, "out_share": 0.0}
+    assert bout_eval.net_wins(stats, "blue") == pytest.approx(-0.625)
+    assert bout_eval.net_wins(stats, "red") == pytest.approx(0.625)
+    assert bout_eval.score("fencing", stats) == pytest.approx(0.875)
+    path, _ = _decoder(tmp_path, "boxing")
+    cfg = _cfg(path, eval=EVAL, schedule=TransferSchedule(frozen_seat="red"))
+    transfer(cfg, tmp_path / "br")
+    row = _rows(tmp_path / "br")[0]
+    assert row["eval/score"] == pytest.approx(row["eval/red_vs_blue/blue_wins"] - row["eval/red_vs_blue/red_wins"])
+    best = json.loads((tmp_path / "br" / "checkpoints" / "best" / "best.json").read_text())
+    assert best["settings"]["score"] == "blue net wins"
+    assert "score" not in _evaluator(tmp_path / "pair")[0].score_settings()  # a pair's best stays comparable
 
 
 def test_best_survives_resume_of_an_older_run_and_of_its_store(tmp_path, monkeypatch):

@@ -20,7 +20,7 @@ from warpduel.learn.checkpoint import is_compact, read_checkpoint
 from warpduel.learn.config import PPOConfig
 from warpduel.learn.pool import PoolConfig
 from warpduel.learn.rundir import KEPT_PLAYERS
-from warpduel.learn.schedule import TransferSchedule
+from warpduel.learn.schedule import TransferSchedule, learning_seat
 from warpduel.players import build_player_policy, check_decoder, decoder_origin, read_decoder, resolve_decoder, save_player
 
 
@@ -203,7 +203,8 @@ def transfer(cfg: TransferConfig, run_dir: str | Path, *, device: str = "cpu", r
             from warpduel.learn.bout_eval import BoutEvaluator
 
             evaluate = BoutEvaluator(cfg.eval, cfg.sport, trainer.names(), policies, anchors, sim=cfg.sim,
-                                     device=runner.device, obs_dim=env.obs_dim, checkpoints=runner.checkpoints)
+                                     device=runner.device, obs_dim=env.obs_dim, checkpoints=runner.checkpoints,
+                                     learner=learning_seat(cfg.schedule.frozen_seat))
 
         def save_players() -> None:
             keep = cfg.keep_players_every and trainer.iteration % cfg.keep_players_every == 0

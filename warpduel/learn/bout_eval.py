@@ -49,7 +49,7 @@ BEST_JSON = "best.json"
 PAIRING_STATS = ("decisive_share", "red_wins", "blue_wins", "draw_share", "fall_share", "out_share",
                  "damage_share", "touches_per_bout", "mean_closest_m", "met_share")
 # what a best score depends on: another setting makes it another number
-SCORE_SETTINGS = ("bouts", "duration_s", "seed", "as_shipped", "start_skill")
+SCORE_SETTINGS = ("bouts", "duration_s", "seed", "as_shipped", "start_skill", "score")
 
 
 @dataclass(frozen=True)
@@ -106,6 +106,15 @@ def score(sport: str, stats: dict) -> float:
     if sports.get(sport).scored_by == "damage":
         return float(stats["damage_share"] - stats["fall_share"])
     return float(stats["decisive_share"] - stats["fall_share"] - stats["out_share"])
+
+
+def net_wins(stats: dict, learner: str) -> float:
+    """``eval/score`` of a run whose other seat is frozen (``schedule.frozen_seat``): the learner's
+    wins less its losses in the red-vs-blue bouts (draws 0; a fall or an exit of the piste decides a
+    bout, so it counts here as a loss or a win). The pair's score would let a best response improve by
+    losing: a fencer touched without a counter-touch makes the bout decided (campaign/LOG.md, session 32)."""
+    other = "blue" if learner == "red" else "red"
+    return float(stats[f"{learner}_wins"] - stats[f"{other}_wins"])
 
 
 @dataclass
@@ -175,12 +184,13 @@ class BoutEvaluator:
     names its seats) on rank 0, and keeps the best players under ``checkpoints/best/``."""
 
     def __init__(self, cfg: EvalConfig, sport: str, names: tuple[str, ...], policies: list, anchors: list[Anchor],
-                 *, sim, device: str, obs_dim: int, checkpoints: Path):
+                 *, sim, device: str, obs_dim: int, checkpoints: Path, learner: str = ""):
         from warpduel.bout import Player, competition_config
         from warpduel.envs.factory import make_competition_env
 
         self.cfg, self.sport, self.device, self.obs_dim, self.sim = cfg, sport, device, obs_dim, sim
         self.policies, self.names = policies, names
+        self.learner = learner  # the seat that learns against a frozen one ('' = both learn): scored by net_wins
         self.duration = cfg.length_s(sport)
         learners = [Player(name, policy, sim=sim.dynamics()) for name, policy in zip(names, policies)]
         for anchor in anchors:
@@ -223,8 +233,11 @@ class BoutEvaluator:
         from warpduel.motion.builtin import MOTIONS
 
         motion = MOTIONS.get(sports.get(self.sport).clips)  # bouts start in its start skill (docs/rules.md#start)
-        return {"bouts": self.cfg.bouts, "duration_s": self.duration, "seed": self.cfg.seed,
-                "as_shipped": self.cfg.as_shipped, "start_skill": motion.start_skill if motion else ""}
+        settings = {"bouts": self.cfg.bouts, "duration_s": self.duration, "seed": self.cfg.seed,
+                    "as_shipped": self.cfg.as_shipped, "start_skill": motion.start_skill if motion else ""}
+        if self.learner:  # another number than the pair's score (a best kept before is not comparable)
+            settings["score"] = f"{self.learner} net wins"
+        return settings
 
     def __call__(self, iteration: int, metrics: dict) -> None:
         if iteration % self.cfg.every:
@@ -256,7 +269,7 @@ class BoutEvaluator:
             stats[label] = s = summarize(rows)
             out.update({f"eval/{label}/{key}": float(s[key]) for key in PAIRING_STATS if s.get(key) is not None})
         own = stats[self.pairings[0][0]]
-        out["eval/score"] = score(self.sport, own)
+        out["eval/score"] = net_wins(own, self.learner) if self.learner else score(self.sport, own)
         out.update({f"eval/elo/{name}": elo for name, elo in self.elo(run).items()})
         if self.cfg.keep_best and (self.best is None or out["eval/score"] > self.best["score"]):
             self.keep_best(iteration, out["eval/score"], out)

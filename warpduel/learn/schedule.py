@@ -20,6 +20,11 @@ MODES = ("enc-only", "e2e", "alternating")
 FROZEN_SEATS = ("", "red", "blue")
 
 
+def learning_seat(frozen_seat: str) -> str:
+    """The seat that learns while ``frozen_seat`` plays without learning ('' when both learn)."""
+    return {"red": "blue", "blue": "red"}.get(frozen_seat, "")
+
+
 @dataclass(frozen=True)
 class TransferSchedule:
     mode: str = "alternating"
