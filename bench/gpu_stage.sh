@@ -12,6 +12,7 @@
 #   bash bench/gpu_stage.sh boxing-lowlr-blue two branches from its best players at that rate: both seats learn, and blue alone (red frozen)
 #   bash bench/gpu_stage.sh boxing-br         alternating best responses: blue's branch resumed beside red learning against blue's best
 #   bash bench/gpu_stage.sh fencing-br        the fencers' best responses: blue alone against the shipped red, and red alone against blue
+#   bash bench/gpu_stage.sh fencing-br-pot    the same with the potential close term (w_close 1) and the authors' ±10 match reward
 # The *-pair stages train boxing and fencing as two processes at once: a run of 4096 worlds leaves
 # the GPU partly idle between kernel launches, so two runs share it well (samples/s of each run is
 # then lower than alone; `solo-ratio` measures one run alone against `bench` in the same call).
@@ -28,6 +29,10 @@
 # left when this script starts, e.g. 570 after a 15 s unpack) shortens the training so that the store is
 # packed and back in $OUT before the call ends (PACK_S, default 60 s, is kept for that).
 set -uo pipefail
+# On a fresh machine the first iterations carry ~3 min of start-up (session 32: 228 s for the first 10 of
+# fencing-br, 3.4 s an iteration after): say how big Warp's kernel cache then is, to judge carrying it.
+trap 'c=$(python3 -c "import warp as wp; wp.init(); print(wp.config.kernel_cache_dir)" 2>/dev/null | tail -1);
+  [ -d "$c" ] && echo "warp kernel cache: $(du -sh "$c" | cut -f1), $(find "$c" -maxdepth 1 -mindepth 1 | wc -l) modules ($c)"' EXIT
 OUT=${OUT:-/tmp/out}; R=${RUNS:-/tmp/runs}; mkdir -p "$OUT" "$R"
 W=${W:-"python3 -P -m warpduel.cli"}; DEV=${DEV:-cuda}  # DEV=cpu EXTRA="--worlds 4 ..." tries a stage on the CPU
 PRE=assets/configs/pretrain-short.toml; TR=assets/configs/transfer-short.toml
@@ -193,7 +198,8 @@ case ${1:-} in
     train transfer boxing tr240_boxing_red "${TR_MIN:-8}" --from "$store/decoder_source.pt" --config "$store/config.toml" \
       --init-players "$best/player_red.pt" --init-players "$best/player_blue.pt" --set schedule.frozen_seat=blue $shape > "$OUT/te.txt" &
     wait; cat "$OUT/td.txt" "$OUT/te.txt"; rm -f "$OUT/td.txt" "$OUT/te.txt" ;;
-  fencing-br)  # the boxers' best response for the fencers (boxing-lowlr-blue's D): from the shipped fencers (their
+  fencing-br|fencing-br-pot)  # fencing-br-pot: the same with the potential close term and the authors' ±10
+    # (session 32: with the dense close term both learners got worse at their own bouts). The boxers' best response for the fencers (boxing-lowlr-blue's D): from the shipped fencers (their
     # decoder: campaign/cpu/tr_fencing/decoder_source.pt), at a constant 2e-5 and the GPU's batch, side by side:
     # FB blue alone against the frozen shipped red, FR red alone against the frozen shipped blue. Kept by eval/score
     # (the share decided by a touch less falls and exits), 64 bouts a pairing from 4 m
@@ -204,8 +210,10 @@ case ${1:-} in
       --init-players assets/policies/fencing_blue.pt --set ppo.adaptive_lr=false --set "ppo.lr=${LR:-2e-5}"
       --set ppo.minibatch_size=8192 --set ppo.epochs=5 --set ppo.steps_per_env=24 --set sim.cpu_threads=0
       --set "eval.every=${EVAL_EVERY:-40}" --set "eval.bouts=${EVAL_BOUTS:-64}" --worlds "${WORLDS:-4096}")
-    train transfer fencing tr240_fencing_blue "${TR_MIN:-8}" "${common[@]}" --set schedule.frozen_seat=red > "$OUT/tfb.txt" &
-    train transfer fencing tr240_fencing_red "${TR_MIN:-8}" "${common[@]}" --set schedule.frozen_seat=blue > "$OUT/tfr.txt" &
+    sfx=""; if [ "$1" = fencing-br-pot ]; then sfx=_pot
+      common+=(--set fencing.close_shaping=potential --set fencing.w_close=1 --set fencing.match_scale=10); fi
+    train transfer fencing tr240_fencing_blue$sfx "${TR_MIN:-8}" "${common[@]}" --set schedule.frozen_seat=red > "$OUT/tfb.txt" &
+    train transfer fencing tr240_fencing_red$sfx "${TR_MIN:-8}" "${common[@]}" --set schedule.frozen_seat=blue > "$OUT/tfr.txt" &
     wait; cat "$OUT/tfb.txt" "$OUT/tfr.txt"; rm -f "$OUT/tfb.txt" "$OUT/tfr.txt" ;;
   transfer-one)  # one sport alone (SPORT, default boxing): a run alone gets ~2.4x the samples/s it gets in a pair
     sp=${SPORT:-boxing}; KEYS=red/reward_mean,blue/reward_mean train transfer "$sp" "tr_$sp" "${TR_MIN:-8}" \
@@ -290,5 +298,5 @@ case ${1:-} in
   pretrain-both)
     train pretrain boxing pre_boxing "${PRE_MIN:-3}" --motion .data/boxing_cmu.npz --config $PRE
     train pretrain fencing pre_fencing "${PRE_MIN2:-2.5}" --config $PRE ;;
-  *) echo "usage: $0 first|second|third|pretrain-both|pre-pair|transfer-pair|transfer-one|transfer-bouts|all-short|solo-ratio|bouts|bench-settings|bench-default|bench-compare|graphs|overlap|solver|issue17"; exit 2 ;;
+  *) echo "usage: $0 STAGE, one of: $(grep -oE "^  [a-z0-9|-]+\)" "$0" | tr -d " )" | paste -sd "|")"; exit 2 ;;
 esac
