@@ -53,4 +53,4 @@ def test_the_players_provenance_is_printed_whole(cli):
     out = cli("fight", "--sport", "fencing", "--duration", "0.2", "--device", "cpu")
     assert out.returncode == 0, out.stderr
     assert "…" not in out.stdout
-    assert " ".join(out.stdout.split()).endswith(" ".join(note.split()[-3:]))
+    assert f"red fencing_red: {' '.join(note.split())}" in " ".join(out.stdout.split())
