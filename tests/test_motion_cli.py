@@ -148,7 +148,8 @@ def test_inspect_builtin(files, motion_cli):
         assert r["kind"] == "builtin" and r["clips"] >= 3 and r["duration_s"] >= 60.0 and r["joints"] == 17
         assert abs(r["foot_height_min_m"]) < 0.01 and len(r["clip_details"]) == r["clips"]
         assert all("skills" in c for c in r["clip_details"])
-    res = motion_cli("inspect", "builtin:boxing", files["good"])
+    # a relative name: rich fits the table in 80 columns, wrapping a long temporary path mid-name
+    res = motion_cli("inspect", "builtin:boxing", Path(files["good"]).name, cwd=Path(files["good"]).parent)
     assert res.returncode == 0, res.stderr
     assert "builtin:boxing" in res.stdout and "good.bvh" in res.stdout
 

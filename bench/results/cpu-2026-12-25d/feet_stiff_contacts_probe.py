@@ -1,6 +1,8 @@
-"""Feet probe: stiffer foot-ground contacts (TC env var, seconds; FEET=1 also the foot shapes), then bout_floor_clearance."""
-import os, runpy, sys
-import numpy as np
+"""Feet probe: stiffer foot-ground contacts (TC env var, seconds
+FEET=1 also the foot shapes), then bout_floor_clearance."""
+import os
+import runpy
+import sys
 import warpduel.world as W
 
 TC = float(os.environ.get("TC", "0"))
@@ -13,11 +15,15 @@ def _scene(self, newton, worlds):
         labels = list(model.shape_label)
         feet = tuple(self.character.role_shapes["foot"])
         idx = [i for i, l in enumerate(labels) if l == "ground_plane" or (FEET and l.endswith(feet))]
-        ke = model.shape_material_ke.numpy(); kd = model.shape_material_kd.numpy()
-        ke[idx] = 1.0 / TC**2; kd[idx] = 2.0 / TC
-        model.shape_material_ke.assign(ke); model.shape_material_kd.assign(kd)
+        ke = model.shape_material_ke.numpy()
+        kd = model.shape_material_kd.numpy()
+        ke[idx] = 1.0 / TC**2
+        kd[idx] = 2.0 / TC
+        model.shape_material_ke.assign(ke)
+        model.shape_material_kd.assign(kd)
         if not getattr(W, "_said", False):
-            print(f"# TC {TC}: {len(idx)} shapes", file=sys.stderr); W._said = True
+            print(f"# TC {TC}: {len(idx)} shapes", file=sys.stderr)
+            W._said = True
     return model
 
 W.DuelWorld._scene = _scene
