@@ -1,22 +1,16 @@
-"""warpduel CLI with stiffer foot-ground contacts (TC env var)."""
+"""`warpduel` with the stiffer foot contacts of feet_stiff_contacts_probe.py (TC env, seconds).
+
+    TC=0.0085 python3 feet_stiff_contacts_fight.py fight --sport fencing --bouts 50 --duration 20 --seed 777 --json
+"""
 import os
 import sys
-import warpduel.world as W
-TC = float(os.environ.get("TC", "0"))
-orig = W.DuelWorld._scene
-def _scene(self, newton, worlds):
-    model = orig(self, newton, worlds)
-    if TC > 0:
-        feet = tuple(self.character.role_shapes["foot"])
-        idx = [i for i, l in enumerate(model.shape_label) if l == "ground_plane" or l.endswith(feet)]
-        ke = model.shape_material_ke.numpy()
-        kd = model.shape_material_kd.numpy()
-        ke[idx] = 1.0 / TC**2
-        kd[idx] = 2.0 / TC
-        model.shape_material_ke.assign(ke)
-        model.shape_material_kd.assign(kd)
-    return model
-W.DuelWorld._scene = _scene
-from warpduel.cli.main import run
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from feet_stiff_contacts_probe import stiffen_foot_contacts  # noqa: E402
+
+from warpduel.cli.main import run  # noqa: E402
+
+stiffen_foot_contacts(float(os.environ.get("TC", "0")))
 sys.argv = ["warpduel"] + sys.argv[1:]
 run()
