@@ -11,6 +11,7 @@
 #   bash bench/gpu_stage.sh boxing-lowlr-ab   that arm beside a branch from its best players at a constant small rate (LR=2e-5)
 #   bash bench/gpu_stage.sh boxing-lowlr-blue two branches from its best players at that rate: both seats learn, and blue alone (red frozen)
 #   bash bench/gpu_stage.sh boxing-br         alternating best responses: blue's branch resumed beside red learning against blue's best
+#   bash bench/gpu_stage.sh boxing-mirror     a blue that punches: blue from the shipped red's weights, alone against that red frozen
 #   bash bench/gpu_stage.sh fencing-br        the fencers' best responses: blue alone against the shipped red, and red alone against blue
 #   bash bench/gpu_stage.sh fencing-br-pot    the same with the potential close term (w_close 1) and the authors' ±10 match reward
 # The *-pair stages train boxing and fencing as two processes at once: a run of 4096 worlds leaves
@@ -198,6 +199,15 @@ case ${1:-} in
     train transfer boxing tr240_boxing_red "${TR_MIN:-8}" --from "$store/decoder_source.pt" --config "$store/config.toml" \
       --init-players "$best/player_red.pt" --init-players "$best/player_blue.pt" --set schedule.frozen_seat=blue $shape > "$OUT/te.txt" &
     wait; cat "$OUT/td.txt" "$OUT/te.txt"; rm -f "$OUT/td.txt" "$OUT/te.txt" ;;
+  boxing-mirror)  # a blue that punches: blue starts from the shipped red's weights (the red policy plays the blue
+    # seat: red against itself lands damage in 78 % of bouts but falls in 94 %, session 33) and learns alone
+    # against that red frozen, kept by its net wins; the falls-lose rewards and rate of tr240_boxing_blue's config
+    export KEYS=red/reward_mean,blue/reward_mean,eval/score
+    store=campaign/cpu/tr240_boxing_blue; best=$store/checkpoints/best
+    [ -f "$best/player_red.pt" ] || { echo "boxing-mirror starts from $store's best red: carry that store"; exit 2; }
+    shape=${SHAPE:-"--worlds 4096 --set ppo.steps_per_env=24 --set sim.cpu_threads=0 --set eval.bouts=64 --set eval.every=${EVAL_EVERY:-50}"}
+    train transfer boxing tr240_boxing_mirror "${TR_MIN:-9}" --from "$store/decoder_source.pt" --config "$store/config.toml" \
+      --init-players "$best/player_red.pt" --set schedule.frozen_seat=red $shape ;;
   fencing-br|fencing-br-pot)  # fencing-br-pot: the same with the potential close term and the authors' ±10
     # (session 32: with the dense close term both learners got worse at their own bouts). The boxers' best response for the fencers (boxing-lowlr-blue's D): from the shipped fencers (their
     # decoder: campaign/cpu/tr_fencing/decoder_source.pt), at a constant 2e-5 and the GPU's batch, side by side:
