@@ -201,13 +201,20 @@ case ${1:-} in
     wait; cat "$OUT/td.txt" "$OUT/te.txt"; rm -f "$OUT/td.txt" "$OUT/te.txt" ;;
   boxing-mirror)  # a blue that punches: blue starts from the shipped red's weights (the red policy plays the blue
     # seat: red against itself lands damage in 78 % of bouts but falls in 94 %, session 33) and learns alone
-    # against that red frozen, kept by its net wins; the falls-lose rewards and rate of tr240_boxing_blue's config
+    # against that red frozen, kept by its net wins; the falls-lose rewards and rate of tr240_boxing_blue's config.
+    # Resumes the CPU lineage's store (campaign/cpu/tr240_boxing_mirror) at the GPU's shape where it is carried,
+    # else starts from tr240_boxing_blue's best red (`git archive 9ce2dea campaign/cpu/tr240_boxing_blue | tar -x`)
     export KEYS=red/reward_mean,blue/reward_mean,eval/score
-    store=campaign/cpu/tr240_boxing_blue; best=$store/checkpoints/best
-    [ -f "$best/player_red.pt" ] || { echo "boxing-mirror starts from $store's best red: carry that store"; exit 2; }
+    d=tr240_boxing_mirror; cpu=campaign/cpu/$d; store=campaign/cpu/tr240_boxing_blue; best=$store/checkpoints/best
     shape=${SHAPE:-"--worlds 4096 --set ppo.steps_per_env=24 --set sim.cpu_threads=0 --set eval.bouts=64 --set eval.every=${EVAL_EVERY:-50}"}
-    train transfer boxing tr240_boxing_mirror "${TR_MIN:-9}" --from "$store/decoder_source.pt" --config "$store/config.toml" \
-      --init-players "$best/player_red.pt" --set schedule.frozen_seat=red $shape ;;
+    if [ -f "$cpu/config.toml" ]; then
+      [ -f "$R/$d/config.toml" ] || cp -r "$cpu" "$R/$d"
+      RESUME_EXTRA="${RESUME_EXTRA:-$shape}" train transfer boxing $d "${TR_MIN:-9}"
+    else
+      [ -f "$best/player_red.pt" ] || { echo "boxing-mirror needs $cpu or $store: carry one"; exit 2; }
+      train transfer boxing $d "${TR_MIN:-9}" --from "$store/decoder_source.pt" --config "$store/config.toml" \
+        --init-players "$best/player_red.pt" --set schedule.frozen_seat=red $shape
+    fi ;;
   fencing-br|fencing-br-pot)  # fencing-br-pot: the same with the potential close term and the authors' ±10
     # (session 32: with the dense close term both learners got worse at their own bouts). The boxers' best response for the fencers (boxing-lowlr-blue's D): from the shipped fencers (their
     # decoder: campaign/cpu/tr_fencing/decoder_source.pt), at a constant 2e-5 and the GPU's batch, side by side:
