@@ -191,7 +191,7 @@ case ${1:-} in
     # frozen (a fresh branch from D's checkpoints/best/, same rate and evaluation)
     export KEYS=red/reward_mean,blue/reward_mean,eval/score
     d=tr240_boxing_blue; store=campaign/cpu/$d; best=$store/checkpoints/best
-    [ -f "$best/player_blue.pt" ] || { echo "boxing-br resumes $store: carry that store"; exit 2; }
+    [ -f "$best/player_blue.pt" ] || { echo "boxing-br resumes $store (out of the tree: git archive efddfb4 $store | tar -x), carry it"; exit 2; }
     [ -f "$R/$d/config.toml" ] || cp -r "$store" "$R/$d"
     # the CPU store's shape back to the GPU's (a compact store resumes at other worlds)
     shape=${SHAPE:-"--worlds 4096 --set ppo.steps_per_env=24 --set sim.cpu_threads=0 --set eval.bouts=64 --set eval.every=40"}
@@ -203,7 +203,7 @@ case ${1:-} in
     # seat: red against itself lands damage in 78 % of bouts but falls in 94 %, session 33) and learns alone
     # against that red frozen, kept by its net wins; the falls-lose rewards and rate of tr240_boxing_blue's config.
     # Resumes the CPU lineage's store (campaign/cpu/tr240_boxing_mirror) at the GPU's shape where it is carried,
-    # else starts from tr240_boxing_blue's best red (`git archive 9ce2dea campaign/cpu/tr240_boxing_blue | tar -x`)
+    # else starts from tr240_boxing_blue's best red (`git archive efddfb4 campaign/cpu/tr240_boxing_blue | tar -x`)
     export KEYS=red/reward_mean,blue/reward_mean,eval/score
     d=tr240_boxing_mirror; cpu=campaign/cpu/$d; store=campaign/cpu/tr240_boxing_blue; best=$store/checkpoints/best
     shape=${SHAPE:-"--worlds 4096 --set ppo.steps_per_env=24 --set sim.cpu_threads=0 --set eval.bouts=64 --set eval.every=${EVAL_EVERY:-50}"}
